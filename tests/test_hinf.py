@@ -11,7 +11,14 @@ import pytest
 import slycot
 
 from helirobust.errors import AssumptionError, InputError, SynthesisError, TimeLimitError
-from helirobust.robust.hinf import check_assumptions, feedthrough_gamma_bound, hinf_suboptimal, hinfsyn
+from helirobust.robust.hinf import (
+    _INDICATORS,
+    _threshold_estimate,
+    check_assumptions,
+    feedthrough_gamma_bound,
+    hinf_suboptimal,
+    hinfsyn,
+)
 from helirobust.robust.mixsyn import mixsyn_plant
 from helirobust.robust.norms import hinf_norm
 from helirobust.robust.plant import GeneralizedPlant
@@ -53,10 +60,8 @@ def test_skogestad_example_2_11_gamma(sp_results, method):
 
 def test_both_solvers_agree(sp_problem, sp_results):
     a, b = sp_results["slycot"], sp_results["dgkf"]
-    # second method: our Glover-Doyle formulas against SLICOT SB10AD (bisection vs interpolated search)
-    assert a.gamma_opt == pytest.approx(b.gamma_opt, rel=2e-4)
-    # the interpolated search (dgkf) is safeguarded: at most a few solves more than bisection (slycot)
-    assert b.iterations <= a.iterations + 4
+    # both methods share the gamma search (the existence test); they differ in the final controller solve
+    assert a.history[:-1] == b.history[:-1] and a.gamma_opt == b.gamma_opt
     # at the same gamma both return the central controller: the same transfer function
     from helirobust.robust.freqresp import freqresp
 
@@ -221,3 +226,44 @@ def test_feedthrough_bound():
                      inputs=["w", "u"], outputs=["z1", "z2", "y"])
     P2 = GeneralizedPlant.from_system(sys, w=["w"], u=["u"], z=["z1", "z2"], y=["y"])
     assert feedthrough_gamma_bound(P2) == pytest.approx(1.0)
+
+
+def test_search_bracket_agrees_with_slicot_sb10ad(sp_problem, sp_results):
+    """The existence test decides the bracket; SLICOT SB10AD, an independent solver, agrees on both ends."""
+    r = sp_results["slycot"]
+    hinf_suboptimal(sp_problem, r.gamma_opt * (1 + 1e-3), method="slycot")  # feasible just above gamma_opt
+    with pytest.raises(SynthesisError):
+        hinf_suboptimal(sp_problem, r.gamma_lower * (1 - 1e-3), method="slycot")  # infeasible just below
+    # 8 existence tests and the final solve; geometric bisection from the factor-4 bracket needs
+    # 2 + ceil(log2(ln 4 / ln(1 + 1e-4))) = 16 tests
+    assert r.iterations - 1 <= 10
+
+
+def _points(fun, gammas):
+    return sorted((g, fun(g)) for g in gammas)
+
+
+def test_threshold_estimate_is_exact_for_a_simple_pole_plus_constant():
+    # lambda_max(X) = c/(gamma - g*) + d (closed form): three points give g* exactly
+    g_star, c, d = 0.749, 0.9, 3.0
+
+    def ind(g):
+        return (1.0 / (c / (g - g_star) + d), np.inf, 1.0, 1.0, 1.0)
+
+    est = _threshold_estimate(_points(ind, [0.77, 0.84, 1.0]))
+    assert est == pytest.approx(g_star, rel=1e-12)
+    # with two points it is the secant on 1/lambda_max: below g* here (1/lambda is concave), a safe estimate
+    est2 = _threshold_estimate(_points(ind, [0.77, 0.84]))
+    assert est2 < g_star
+
+
+def test_threshold_estimate_takes_the_binding_condition():
+    # coupling margin linear in gamma with its zero at 1.2 (closed form), Y pole at 0.9: the coupling binds
+    def ind(g):
+        return (np.inf, (g - 0.9) / 2.0, g - 1.2, 1.0, 1.0)
+
+    est = _threshold_estimate(_points(ind, [1.3, 1.5, 2.0]))
+    assert est == pytest.approx(1.2, rel=1e-12)  # the largest extrapolated zero
+    # an indicator that does not decrease towards smaller gamma is not binding and is skipped
+    assert _threshold_estimate(_points(lambda g: (np.inf, np.inf, 1.0 / g, 1.0, 1.0), [1.3, 1.5, 2.0])) is None
+    assert len(_INDICATORS) == 5

@@ -124,3 +124,31 @@ def test_discrete_plant_requires_discrete_weights():
     W1d = control.sample_system(W1_SP, 0.01, method="tustin")
     P = mixsyn_plant(Gd, ["y"], W1=W1d, W2=1.0)
     assert P.is_discrete and P.dt == 0.01
+
+
+def test_mimo_plant_with_every_weight_matches_an_interconnection_of_the_blocks():
+    """The written-out state space equals python-control's general interconnect of the loop's blocks."""
+    rng = np.random.default_rng(3)
+    A = rng.standard_normal((4, 4)) - 3.0 * np.eye(4)
+    G = control.ss(A, rng.standard_normal((4, 2)), rng.standard_normal((3, 4)), 0.1 * rng.standard_normal((3, 2)),
+                   inputs=["a", "b"], outputs=["p", "q", "s"])
+    W1, W2, W3 = W1_SP, W2_DYN, W3_DYN
+    Wn = control.tf([1, 1], [1, 10])
+    P = mixsyn_plant(G, ["p", "q"], W1=W1, W2=W2, W3=W3, extra_measurements=["s"], noise_weight=Wn)
+    # independent construction: the loop of the module docstring, block by block
+    blocks = [control.ss(G, inputs=["u0", "u1"], outputs=["gp", "gq", "gs"], name="G")]
+    for k, (i, o) in enumerate([("r0", "e0"), ("r1", "e1")]):
+        blocks.append(control.ss([], [], [], [[1.0, -1.0]], inputs=[i, ["gp", "gq"][k]], outputs=[o], name=f"d{k}"))
+        blocks.append(control.ss(W1, inputs=[o], outputs=[f"z1{k}"], name=f"W1{k}"))
+        blocks.append(control.ss(W3, inputs=[["gp", "gq"][k]], outputs=[f"z3{k}"], name=f"W3{k}"))
+    for k in range(2):
+        blocks.append(control.ss(W2, inputs=[f"u{k}"], outputs=[f"z2{k}"], name=f"W2{k}"))
+    blocks.append(control.ss(Wn, inputs=["n"], outputs=["nw"], name="Wn"))
+    blocks.append(control.ss([], [], [], [[1.0, 1.0]], inputs=["gs", "nw"], outputs=["m"], name="meas"))
+    ref = control.interconnect(blocks, inplist=["r0", "r1", "n", "u0", "u1"],
+                               outlist=["z10", "z11", "z20", "z21", "z30", "z31", "e0", "e1", "m"])
+    w = np.logspace(-3, 3, 17)
+    Href = freqresp(ref, w)
+    np.testing.assert_allclose(freqresp(P.system, w), Href, rtol=1e-9, atol=1e-12 * np.abs(Href).max())
+    assert P.system.nstates == 4 + 2 + 2 + 2 + 1
+    assert P.z == ("W1_p", "W1_q", "W2_a", "W2_b", "W3_p", "W3_q") and P.y == ("e_p", "e_q", "s")

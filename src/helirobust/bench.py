@@ -644,8 +644,8 @@ def bench_synthesis(problem: HoverProblem, settings: BenchSettings) -> list[Case
         t_peer.cpu_s, r, rc, bool(rel <= GAMMA_RTOL), mem, ">= 20x faster than python-control", _meets(rc, 20.0),
         _meets(r, 20.0), t_ours.runs, t_peer.runs, load,
         f"hover P: {P.nstates} states, {P.nmeas} measurements, {P.ncon} controls; ours: assumption checks, "
-        f"{res.iterations} SB10AD solves (rtol {kw['rtol']:g}), final design at {kw['gamma_rel']:g} gamma_opt, "
-        f"verification; agree: |gamma_opt - gamma_peer| / gamma_peer = {rel:.2e} <= {GAMMA_RTOL:g}",
+        f"{res.iterations - 1} gamma tests (Riccati existence test, rtol {kw['rtol']:g}), final design at "
+        f"{kw['gamma_rel']:g} gamma_opt by {kw['method']}, verification; agree: |gamma_opt - gamma_peer| / gamma_peer = {rel:.2e} <= {GAMMA_RTOL:g}",
         {"gamma_ours": res.gamma_opt, "gamma_lower_ours": res.gamma_lower, "gamma_peer": g_peer,
          "gamma_rel_diff": rel, "solves": res.iterations, "plant_states": P.nstates,
          "phases_s": {"assumptions": res.timing.assumptions_s, "bisection": res.timing.bisection_s,
@@ -701,14 +701,14 @@ _OCTAVE_SCRIPT = """\
 pkg load control;
 d = load('{mat}');
 G = ss(d.GA, d.GB, d.GC, d.GD); W1 = ss(d.W1A, d.W1B, d.W1C, d.W1D); W2 = ss(d.W2A, d.W2B, d.W2C, d.W2D);
-[K, N, info] = mixsyn(G, W1, W2);
+[K, N, gam] = mixsyn(G, W1, W2);
 n = {runs}; tw = zeros(1, n); tc = zeros(1, n);
 for i = 1:n
   t0 = tic; c0 = cputime;
-  [K, N, info] = mixsyn(G, W1, W2);
+  [K, N, gam] = mixsyn(G, W1, W2);
   tw(i) = toc(t0); tc(i) = cputime - c0;
 end
-printf('BENCH wall=%.9g cpu=%.9g gamma=%.12g\\n', median(tw), median(tc), info.gamma);
+printf('BENCH wall=%.9g cpu=%.9g gamma=%.12g\\n', median(tw), median(tc), gam);
 """
 
 

@@ -1,4 +1,5 @@
-"""H-infinity synthesis by gamma bisection on suboptimal solves, with assumption checks and verification.
+"""H-infinity synthesis: gamma search on the Riccati existence test, one controller solve, assumption checks
+and verification.
 
 Given a :class:`~helirobust.robust.plant.GeneralizedPlant` ``P``, :func:`hinfsyn` finds a controller
 ``u = K y`` that stabilizes ``P`` and makes ``||Fl(P, K)||_inf < gamma``:
@@ -8,14 +9,21 @@ Given a :class:`~helirobust.robust.plant.GeneralizedPlant` ``P``, :func:`hinfsyn
    ``[A - jwI, B2; C1, D12]`` and ``[A - jwI, B1; C2, D21]`` have no zeros on the imaginary axis; A1
    ``(A, B2)`` stabilizable and ``(C2, A)`` detectable. Each failure raises
    :class:`~helirobust.errors.AssumptionError` naming the assumption, where it fails and what to change.
-2. **gamma by bisection**: a bracket is found from the feedthrough lower bound
-   ``max(sigma_max(D12perp^T D11), sigma_max(D11 D21perp^T))`` by factors of 4, then bisected geometrically
-   to ``hi/lo - 1 <= rtol`` with one suboptimal solve per gamma (never SLICOT's gamma = 1e100 scan mode).
-   With ``method="dgkf"`` the solve also returns a distance to infeasibility that vanishes about linearly at
-   the optimum, and a safeguarded interpolation of it (secant / inverse quadratic, as in Brent's method)
-   proposes the next gamma; feasibility is still decided by the solve, and the search falls back to plain
-   bisection as soon as the interpolation misbehaves.
-3. **Suboptimal solve** at a fixed gamma, by either
+2. **gamma search on the existence test**: every gamma is judged by the conditions of Zhou, Doyle & Glover
+   1996, Theorem 17.1 (general ``D11``) alone: gamma above the feedthrough bound, both Hamiltonians in
+   dom(Ric) with ``X >= 0``, ``Y >= 0``, and ``rho(X Y) < gamma^2``. No controller is built during the search
+   (building one costs as much again), and the plant is normalized once (``D12 -> [0; I]``,
+   ``D21 -> [0, I]`` by SVD, Safonov, Limebeer & Chiang, Int. J. Control 50, 1989). A bracket is found from
+   the feedthrough lower bound ``max(sigma_max(D12perp^T D11), sigma_max(D11 D21perp^T))`` by factors of 4
+   and closed to ``hi/lo - 1 <= rtol``. Each feasible test also returns how far each condition is from failing
+   (``1/lambda_max`` of ``X`` and ``Y``, which blow up like ``c/(gamma - gamma_k)``; the coupling margin
+   ``1 - rho/gamma^2``; the squared distance of each Hamiltonian's spectrum from the imaginary axis); the
+   search extrapolates each to its zero from the smallest feasible gammas (a pole-plus-constant fit for the
+   first two, inverse quadratic interpolation for the others, as in Brent's method), proposes the largest
+   zero nudged to the feasible side, and closes the bracket with one test just below; any estimate outside the
+   bracket falls back to geometric bisection. On the helicopter's hover plant this takes 7 tests where
+   bisection takes 16 (never SLICOT's gamma = 1e100 scan mode).
+3. **Controller** at the final gamma, by either
 
    * ``method="slycot"``: SLICOT ``SB10AD`` with ``job=4`` (suboptimal controller only; the formulas of
      Glover & Doyle, Systems & Control Letters 11, 1988, as modified in SLICOT) through slycot, or
@@ -23,8 +31,9 @@ Given a :class:`~helirobust.robust.plant.GeneralizedPlant` ``P``, :func:`hinfsyn
      Theorem 17.1 and the central controller of Sec. 17.1, for ``D11 != 0``), after the normalizations
      ``D12 -> [0; I]``, ``D21 -> [0, I]`` by SVD and the loop shift that removes ``D22`` (Safonov,
      Limebeer & Chiang, Int. J. Control 50, 1989), with ``X`` and ``Y`` from Laub's Schur method on the
-     Hamiltonian (``scipy.linalg.schur`` with ordering)
-     and the existence conditions ``X >= 0``, ``Y >= 0``, ``rho(X Y) < gamma^2`` checked explicitly.
+     Hamiltonian (LAPACK ``dgees`` with ordering), the same existence test as the search.
+
+   The controller is accepted only if it stabilizes ``P``.
 
 4. **Final design at ``gamma_rel * gamma_opt``** (default 1.05): the optimal central controller has poles
    running off to infinity; a slightly suboptimal one is well conditioned.
@@ -160,7 +169,7 @@ class HinfResult:
     closed_loop : control.StateSpace
         ``Fl(P, K): w -> z`` with ``P``'s signal names.
     gamma_opt : float
-        Smallest gamma found feasible (within ``rtol`` of the infimum, from above).
+        Smallest gamma found feasible by the existence test (within ``rtol`` of the infimum, from above).
     gamma_lower : float
         Largest gamma found infeasible (or the feedthrough lower bound); ``gamma_lower <= gamma_inf <= gamma_opt``.
     gamma : float
@@ -171,9 +180,9 @@ class HinfResult:
     dt : float
         0 (continuous) or the sample time (s).
     iterations : int
-        Suboptimal solves in all (bracketing, bisection and the final design).
+        Existence tests of the search plus the final controller solve.
     history : tuple of (float, bool)
-        Every gamma tried in the search and whether it was feasible, in order.
+        Every gamma tried and whether it was feasible, in order, the final controller solve last.
     plant : GeneralizedPlant
         The plant the controller was designed for.
     """
@@ -486,7 +495,7 @@ def _sb10ad_workspace(n, m, p, ncon, nmeas) -> tuple[int, int]:
     return liwork, ldwork
 
 
-def _solve_slycot(A, B, C, D, nw, ncon, nz, nmeas, gamma):
+def _solve_slycot(A, B, C, D, nw, ncon, nz, nmeas, gamma, normal=None):
     """SB10AD with job = 4 (one suboptimal solve). The f2py routine is called directly where slycot exposes it:
     slycot's wrapper parses its docstring on every error return, which costs more than the solve itself."""
     import slycot
@@ -513,7 +522,11 @@ def _solve_slycot(A, B, C, D, nw, ncon, nz, nmeas, gamma):
     if info != 0:
         raise _Infeasible(f"SB10AD info={info}")
     _, Ak, Bk, Ck, Dk = out[:5]
-    return (Ak, Bk, Ck, Dk), None
+    return Ak, Bk, Ck, Dk
+
+
+def _lhp_select(wr, wi):
+    return wr < 0.0
 
 
 def _care(A, B, Q, R, S):
@@ -521,102 +534,239 @@ def _care(A, B, Q, R, S):
 
     Laub's Schur method (IEEE TAC 24(6), 1979) on the Hamiltonian
     ``[[A - B R^-1 S', -B R^-1 B'], [-(Q - S R^-1 S'), -(A - B R^-1 S')']]``: the ordered real Schur form
-    gives the stable invariant subspace ``[U11; U21]`` and ``X = U21 U11^-1``. The solution is accepted only
-    if exactly half of the eigenvalues are stable, ``U11`` is well conditioned, ``X`` is symmetric to rounding,
-    ``A - B R^-1 (B'X + S')`` is stable and the residual is small; otherwise gamma is declared infeasible.
+    (LAPACK ``dgees``) gives the stable invariant subspace ``[U11; U21]`` and ``X = U21 U11^-1``. The solution
+    is accepted only if exactly half of the eigenvalues are stable, ``U11`` is well conditioned, ``X`` is
+    symmetric to rounding, ``A - B R^-1 (B'X + S')`` is stable and the residual is small; otherwise gamma is
+    declared infeasible.
+
+    Returns ``(X, gap)`` with ``gap`` the smallest ``|Re lambda|`` of the Hamiltonian: the distance of its
+    spectrum from the imaginary axis, which the gamma search uses as one of its indicators.
     """
     n = A.shape[0]
-    try:
-        RiSt = np.linalg.solve(R, S.T)
-        RiBt = np.linalg.solve(R, B.T)
-    except np.linalg.LinAlgError:
-        raise _Infeasible("R is singular (gamma at the feedthrough bound)") from None
+    lapack = scipy.linalg.lapack
+    lu, piv, info = lapack.dgetrf(R)
+    if info != 0:
+        raise _Infeasible("R is singular (gamma at the feedthrough bound)")
+    RiSB, info = lapack.dgetrs(lu, piv, np.hstack([S.T, B.T]))
+    RiSt, RiBt = RiSB[:, :n], RiSB[:, n:]
     Ar = A - B @ RiSt
-    H = np.empty((2 * n, 2 * n))
+    H = np.empty((2 * n, 2 * n), order="F")
     H[:n, :n] = Ar
     H[:n, n:] = -B @ RiBt
-    H[n:, :n] = -(Q - S @ RiSt)
+    H[n:, :n] = S @ RiSt - Q
     H[n:, n:] = -Ar.T
-    if not np.all(np.isfinite(H)):
+    if not math.isfinite(float(H.sum())):
         raise _Infeasible("Hamiltonian is not finite")
-    _, U, sdim = scipy.linalg.schur(H, output="real", sort="lhp")
+    _, sdim, wr, _, U, _, info = lapack.dgees(_lhp_select, H, sort_t=1, overwrite_a=1)
+    if info != 0 and info != 2 * n + 2:  # 2n + 2: reordering lost precision; the checks below still decide
+        raise _Infeasible(f"the real Schur form of the Hamiltonian failed (dgees info={info})")
     if sdim != n:
         raise _Infeasible("the Hamiltonian has eigenvalues on or near the imaginary axis")
-    U11, U21 = U[:n, :n], U[n:, :n]
-    if np.linalg.cond(U11) > 1e12:
+    # X = U21 U11^-1 from one LU of U11' (its reciprocal condition number from the same factors, LAPACK dgecon)
+    U11t, U21t = U[:n, :n].T, U[n:, :n].T
+    lu, piv, info = lapack.dgetrf(U11t)
+    rcond = lapack.dgecon(lu, _norm1(U11t))[0] if info == 0 else 0.0
+    if not rcond > 1e-12:
         raise _Infeasible("Riccati solution is unbounded (U11 singular)")
-    X = np.linalg.solve(U11.T, U21.T).T
-    if not np.all(np.isfinite(X)):
+    X = lapack.dgetrs(lu, piv, U21t)[0].T
+    if not math.isfinite(float(X.sum())):
         raise _Infeasible("Riccati solution is not finite")
-    nx = max(1.0, float(np.linalg.norm(X, 1)))
-    if np.linalg.norm(X - X.T, 1) > 1e-6 * nx:
+    nx = max(1.0, _norm1(X))
+    if _norm1(X - X.T) > 1e-6 * nx:
         raise _Infeasible("Riccati solution is not symmetric")
     X = 0.5 * (X + X.T)
     K = RiBt @ X + RiSt
-    if np.max(np.linalg.eigvals(A - B @ K).real) >= 0:
+    Acl = A - B @ K
+    if np.max(lapack.dgeev(Acl, compute_vl=0, compute_vr=0)[0]) >= 0:
         raise _Infeasible("Riccati solution is not stabilizing")
     res = A.T @ X + X @ A - (X @ B + S) @ K + Q
-    scale = max(1.0, nx * float(np.linalg.norm(A, 1)), float(np.linalg.norm(Q, 1)),
-                nx * nx * float(np.linalg.norm(B @ RiBt, 1)))
-    if np.linalg.norm(res, 1) > 1e-8 * scale:
+    scale = max(1.0, nx * _norm1(A), _norm1(Q), nx * nx * _norm1(B @ RiBt))
+    if _norm1(res) > 1e-8 * scale:
         raise _Infeasible("Riccati residual too large")
-    return X
+    return X, float(np.min(np.abs(wr)))
 
 
-def _solve_dgkf(A, B, C, D, nw, ncon, nz, nmeas, gamma):
-    """Central suboptimal controller by the general Glover-Doyle formulas (ZDG 1996, Theorem 17.1)."""
+def _norm1(M: np.ndarray) -> float:
+    """The 1-norm (largest column sum of absolute values) of a matrix, without numpy.linalg's overhead."""
+    return float(np.abs(M).sum(axis=0).max()) if M.size else 0.0
+
+
+@dataclass(frozen=True)
+class _Normalized:
+    """The plant in the coordinates of ZDG 1996 Sec. 17.1, ``D12 = [0; I]`` and ``D21 = [0, I]``; independent of
+    gamma, so computed once per synthesis. ``u = Su u~``, ``y~ = Sy y``; ``a = p1 - m2``, ``c = m1 - p2``."""
+
+    A: np.ndarray
+    Bn: np.ndarray  # [B1n, B2n]
+    Cn: np.ndarray  # [C1n; C2n]
+    C1n: np.ndarray
+    C2n: np.ndarray
+    B1n: np.ndarray
+    B2n: np.ndarray
+    D11n: np.ndarray
+    D22n: np.ndarray
+    D1dot: np.ndarray  # [D11n, D12n]
+    Ddot1: np.ndarray  # [D11n; D21n]
+    DtD: np.ndarray  # D1dot' D1dot
+    DDt: np.ndarray  # Ddot1 Ddot1'
+    Qx: np.ndarray  # C1n' C1n
+    Sx: np.ndarray  # C1n' D1dot
+    Qy: np.ndarray  # B1n B1n'
+    Sy_: np.ndarray  # B1n Ddot1'
+    Su: np.ndarray
+    Sy: np.ndarray
+    m1: int
+    m2: int
+    p1: int
+    p2: int
+    bound: float  # feedthrough lower bound on gamma (ZDG Theorem 17.1, condition on D1111, D1112, D1121)
+
+
+def _normalize(A, B, C, D, nw, ncon, nz, nmeas) -> _Normalized:
+    """Normalize ``D12 -> [0; I]`` and ``D21 -> [0, I]`` by SVD (orthogonal output/input changes and input
+    and measurement scalings), as in ZDG 1996 Sec. 17.1 and Safonov, Limebeer & Chiang 1989."""
     A, B1, B2, C1, C2, D11, D12, D21, D22 = _partition(A, B, C, D, nw, ncon, nz, nmeas)
-    n = A.shape[0]
     m1, m2, p1, p2 = nw, ncon, nz, nmeas
-    # Normalize D12 -> [0; I]: u = Su ut, zt = Tz z (orthogonal).
     U1, s1, V1h = np.linalg.svd(D12, full_matrices=True)
     Su = V1h.T @ np.diag(1.0 / s1)
     Tz = np.vstack([U1[:, m2:].T, U1[:, :m2].T])
-    # Normalize D21 -> [0, I]: yt = Sy y, w = Tw wt (orthogonal).
     U2, s2, V2h = np.linalg.svd(D21, full_matrices=True)
     Sy = np.diag(1.0 / s2) @ U2.T
     V2 = V2h.T
     Tw = np.hstack([V2[:, p2:], V2[:, :p2]])
-    B1n = B1 @ Tw
-    B2n = B2 @ Su
-    C1n = Tz @ C1
-    C2n = Sy @ C2
+    B1n, B2n = B1 @ Tw, B2 @ Su
+    C1n, C2n = Tz @ C1, Sy @ C2
     D11n = Tz @ D11 @ Tw
     D22n = Sy @ D22 @ Su
     D12n = np.vstack([np.zeros((p1 - m2, m2)), np.eye(m2)])
     D21n = np.hstack([np.zeros((p2, m1 - p2)), np.eye(p2)])
     a, c = p1 - m2, m1 - p2
-    D1111, D1112 = D11n[:a, :c], D11n[:a, c:]
-    D1121, D1122 = D11n[a:, :c], D11n[a:, c:]
-    g2 = gamma * gamma
-    bound = max(_smax(np.hstack([D1111, D1112])), _smax(np.vstack([D1111, D1121])))
-    if gamma <= bound * (1.0 + 1e-12):
-        raise _Infeasible(f"gamma {gamma:.6g} <= feedthrough bound {bound:.6g}")
-    Bn = np.hstack([B1n, B2n])
-    Cn = np.vstack([C1n, C2n])
+    bound = max(_smax(D11n[:a, :]), _smax(D11n[:, :c]))
     D1dot = np.hstack([D11n, D12n])
     Ddot1 = np.vstack([D11n, D21n])
-    R = D1dot.T @ D1dot - np.diag(np.r_[np.full(m1, g2), np.zeros(m2)])
-    Rt = Ddot1 @ Ddot1.T - np.diag(np.r_[np.full(p1, g2), np.zeros(p2)])
-    X = _care(A, Bn, C1n.T @ C1n, R, C1n.T @ D1dot)
-    Y = _care(A.T, Cn.T, B1n @ B1n.T, Rt, B1n @ Ddot1.T)
-    tolx = 1e-9 * max(1.0, np.linalg.norm(X, 2))
-    toly = 1e-9 * max(1.0, np.linalg.norm(Y, 2))
-    if np.min(np.linalg.eigvalsh(X)) < -tolx:
+    return _Normalized(A=A, Bn=np.hstack([B1n, B2n]), Cn=np.vstack([C1n, C2n]), C1n=C1n, C2n=C2n, B1n=B1n,
+                       B2n=B2n, D11n=D11n, D22n=D22n, D1dot=D1dot, Ddot1=Ddot1, DtD=D1dot.T @ D1dot,
+                       DDt=Ddot1 @ Ddot1.T, Qx=C1n.T @ C1n, Sx=C1n.T @ D1dot, Qy=B1n @ B1n.T,
+                       Sy_=B1n @ Ddot1.T, Su=Su, Sy=Sy, m1=m1, m2=m2, p1=p1, p2=p2, bound=bound)
+
+
+#: The indicators of :class:`_Riccati`, each positive while its existence condition holds and going to 0 at
+#: the gamma where it fails. "pole": ``1/lambda_max`` of X or Y (they blow up as ``c/(gamma - gamma_k)``);
+#: "smooth": the coupling margin ``1 - rho(XY)/gamma^2`` and the squared distance of each Hamiltonian's
+#: spectrum from the imaginary axis (eigenvalues meet on the axis like ``sqrt(gamma - gamma_k)``).
+_INDICATORS = (("X unbounded", "pole"), ("Y unbounded", "pole"), ("rho(XY) = gamma^2", "smooth"),
+               ("X Hamiltonian on the axis", "smooth"), ("Y Hamiltonian on the axis", "smooth"))
+
+
+@dataclass(frozen=True)
+class _Riccati:
+    """``X``, ``Y`` and the indefinite weights ``R``, ``R~`` at one gamma, all existence conditions passed,
+    with the indicators of :data:`_INDICATORS` (distances to where each condition fails)."""
+
+    X: np.ndarray
+    Y: np.ndarray
+    R: np.ndarray
+    Rt: np.ndarray
+    rho: float
+    indicators: tuple[float, ...]
+
+
+def _riccati_pair(N: _Normalized, gamma: float) -> _Riccati:
+    """The existence test of ZDG 1996 Theorem 17.1 at ``gamma`` (raises :class:`_Infeasible` when it fails).
+
+    ``gamma`` exceeds the feedthrough bound; the Hamiltonians of ``X`` and ``Y`` are in dom(Ric) with
+    ``X >= 0``, ``Y >= 0``; and ``rho(X Y) < gamma^2``. This is the whole feasibility decision: a controller
+    exists iff it passes, and no controller is built.
+    """
+    g2 = gamma * gamma
+    if gamma <= N.bound * (1.0 + 1e-12):
+        raise _Infeasible(f"gamma {gamma:.6g} <= feedthrough bound {N.bound:.6g}")
+    R = N.DtD.copy()
+    R[:N.m1, :N.m1] -= g2 * np.eye(N.m1)
+    Rt = N.DDt.copy()
+    Rt[:N.p1, :N.p1] -= g2 * np.eye(N.p1)
+    X, gap_x = _care(N.A, N.Bn, N.Qx, R, N.Sx)
+    ex = np.linalg.eigvalsh(X)
+    tolx = 1e-9 * max(1.0, -ex[0], ex[-1])  # 1e-9 max(1, ||X||_2)
+    if ex[0] < -tolx:
         raise _Infeasible("X is not positive semidefinite")
-    if np.min(np.linalg.eigvalsh(Y)) < -toly:
+    Y, gap_y = _care(N.A.T, N.Cn.T, N.Qy, Rt, N.Sy_)
+    ey = np.linalg.eigvalsh(Y)
+    toly = 1e-9 * max(1.0, -ey[0], ey[-1])
+    if ey[0] < -toly:
         raise _Infeasible("Y is not positive semidefinite")
     rho = float(np.max(np.abs(np.linalg.eigvals(X @ Y))))
     if rho >= g2 * (1.0 - 1e-10):
         raise _Infeasible(f"rho(XY) = {rho:.6g} >= gamma^2 = {g2:.6g}")
-    # Distance to infeasibility, each term going to 0 about linearly as gamma decreases to where its condition
-    # fails (X or Y unbounded: 1/lambda_max -> 0; coupling: 1 - rho/gamma^2 -> 0). It guides the gamma search
-    # only (feasibility is decided above); when the binding condition is another one (Hamiltonian eigenvalues
-    # reaching the axis) the search's safeguards fall back to bisection.
-    psi = min(1.0 - rho / g2, 1.0 / (1.0 + float(np.max(np.linalg.eigvalsh(X)))),
-              1.0 / (1.0 + float(np.max(np.linalg.eigvalsh(Y)))))
-    F = -np.linalg.solve(R, D1dot.T @ C1n + Bn.T @ X)
-    L = -np.linalg.solve(Rt.T, (B1n @ Ddot1.T + Y @ Cn.T).T).T
+    # Indicators for the gamma search only (feasibility is decided above), in the order of _INDICATORS.
+    inv_x = 1.0 / float(ex[-1]) if ex[-1] > tolx else math.inf
+    inv_y = 1.0 / float(ey[-1]) if ey[-1] > toly else math.inf
+    ind = (inv_x, inv_y, 1.0 - rho / g2, gap_x * gap_x, gap_y * gap_y)
+    return _Riccati(X=X, Y=Y, R=R, Rt=Rt, rho=rho, indicators=ind)
+
+
+def _threshold_estimate(points: list[tuple[float, tuple[float, ...]]]) -> float | None:
+    """Estimate of gamma_opt from the indicators at the smallest feasible gammas (``points`` ascending in gamma).
+
+    Each indicator is extrapolated to its zero from the (up to) three smallest feasible gammas at which it
+    is finite and increasing in gamma (an indicator that is not is not binding there and is skipped):
+
+    * "pole" indicators ``f = 1/lambda_max`` by the model ``lambda_max = c/(gamma - g*) + d``, which is linear
+      in ``(c - d g*, d, g*)`` after multiplying out (three points; the secant ``d = 0`` with two), exact for a
+      simple pole plus a constant;
+    * "smooth" ones by inverse quadratic interpolation of gamma(f) at ``f = 0`` (secant with two points).
+
+    The condition that fails first as gamma decreases sets gamma_opt, so the estimate is the largest of the
+    extrapolated zeros that lies below the smallest feasible gamma; None when there is none.
+    """
+    if len(points) < 2:
+        return None
+    hi = points[0][0]
+    best = None
+    for k, (_, kind) in enumerate(_INDICATORS):
+        pts = [(g, ind[k]) for g, ind in points if math.isfinite(ind[k]) and ind[k] > 0.0][:3]
+        if len(pts) < 2 or pts[0][0] != hi:
+            continue
+        gs = [p[0] for p in pts]
+        fs = [p[1] for p in pts]
+        if any(fs[i] >= fs[i + 1] for i in range(len(fs) - 1)):
+            continue
+        root = None
+        if kind == "pole" and len(pts) == 3:
+            lam = [1.0 / f for f in fs]
+            M = np.array([[1.0, gs[i], lam[i]] for i in range(3)])
+            rhs = np.array([lam[i] * gs[i] for i in range(3)])
+            try:
+                sol = np.linalg.solve(M, rhs)
+            except np.linalg.LinAlgError:
+                sol = None
+            if sol is not None and np.all(np.isfinite(sol)) and np.linalg.cond(M) < 1e12:
+                root = float(sol[2])
+        if root is None:
+            root = 0.0
+            for i in range(len(gs)):  # Lagrange interpolation of gamma(f) at f = 0
+                term = gs[i]
+                for j in range(len(gs)):
+                    if j != i:
+                        term *= (0.0 - fs[j]) / (fs[i] - fs[j])
+                root += term
+        if math.isfinite(root) and 0.0 < root < hi and (best is None or root > best):
+            best = root
+    return best
+
+
+def _dgkf_controller(N: _Normalized, gamma: float, ric: _Riccati):
+    """Central controller of ZDG 1996 Sec. 17.1 (general ``D11``) from the Riccati solutions at ``gamma``."""
+    m1, m2, p1, p2 = N.m1, N.m2, N.p1, N.p2
+    a, c = p1 - m2, m1 - p2
+    n = N.A.shape[0]
+    g2 = gamma * gamma
+    X, Y, R, Rt = ric.X, ric.Y, ric.R, ric.Rt
+    D11n = N.D11n
+    D1111, D1112 = D11n[:a, :c], D11n[:a, c:]
+    D1121, D1122 = D11n[a:, :c], D11n[a:, c:]
+    F = -np.linalg.solve(R, N.D1dot.T @ N.C1n + N.Bn.T @ X)
+    L = -np.linalg.solve(Rt.T, (N.B1n @ N.Ddot1.T + Y @ N.Cn.T).T).T
     F1, F2 = F[:m1], F[m1:]
     F12 = F1[c:]
     L1, L2 = L[:, :p1], L[:, p1:]
@@ -633,18 +783,26 @@ def _solve_dgkf(A, B, C, D, nw, ncon, nz, nmeas, gamma):
         raise _Infeasible("feedthrough factorization failed (gamma too close to the feedthrough bound)") from None
     Zi = np.eye(n) - (Y @ X) / g2
     Z = np.linalg.inv(Zi)
-    B2h = Z @ (B2n + L12) @ D12h
-    C2h = -D21h @ (C2n + F12)
+    B2h = Z @ (N.B2n + L12) @ D12h
+    C2h = -D21h @ (N.C2n + F12)
     B1h = -Z @ L2 + B2h @ np.linalg.solve(D12h, D11h)
     C1h = F2 + D11h @ np.linalg.solve(D21h, C2h)
-    Ah = A + Bn @ F + B1h @ np.linalg.solve(D21h, C2h)
+    Ah = N.A + N.Bn @ F + B1h @ np.linalg.solve(D21h, C2h)
     Ak, Bk, Ck, Dk = Ah, B1h, C1h, D11h
     # Undo the loop shift: K~ = K^ (I + D22n K^)^-1
+    D22n = N.D22n
     if np.any(D22n):
         Mm = np.linalg.inv(np.eye(m2) + Dk @ D22n)
         Ak, Bk, Ck, Dk = (Ak - Bk @ D22n @ Mm @ Ck, Bk @ (np.eye(p2) - D22n @ Mm @ Dk), Mm @ Ck, Mm @ Dk)
     # Undo the scalings: u = Su K~ Sy y
-    return (Ak, Bk @ Sy, Su @ Ck, Su @ Dk @ Sy), psi
+    return Ak, Bk @ N.Sy, N.Su @ Ck, N.Su @ Dk @ N.Sy
+
+
+def _solve_dgkf(A, B, C, D, nw, ncon, nz, nmeas, gamma, normal: _Normalized | None = None):
+    """Central suboptimal controller by the general Glover-Doyle formulas (ZDG 1996, Theorem 17.1)."""
+    N = _normalize(A, B, C, D, nw, ncon, nz, nmeas) if normal is None else normal
+    ric = _riccati_pair(N, gamma)
+    return _dgkf_controller(N, gamma, ric)
 
 
 _SOLVERS = {"slycot": _solve_slycot, "dgkf": _solve_dgkf}
@@ -701,7 +859,7 @@ def hinf_suboptimal(P: GeneralizedPlant, gamma: float, *, method: Method = "slyc
         raise InputError("method", f"must be 'slycot' or 'dgkf', got {method!r}")
     A, B, C, D, dt = _continuous_data(P, balance)
     try:
-        K, _ = _SOLVERS[method](A, B, C, D, P.nw, P.ncon, P.nz, P.nmeas, float(gamma))
+        K = _SOLVERS[method](A, B, C, D, P.nw, P.ncon, P.nz, P.nmeas, float(gamma))
     except _Infeasible as exc:
         raise SynthesisError(f"no stabilizing controller achieves gamma = {gamma:.6g} ({exc})") from None
     return _controller_ss(*K, dt, P)
@@ -742,7 +900,8 @@ def hinfsyn(P: GeneralizedPlant, *, gamma: float | None = None, gamma_rel: float
     time_limit_s : float
         Hard limit on the whole synthesis (s), checked after every solve.
     method : {"slycot", "dgkf"}
-        Suboptimal solver (see the module docstring).
+        Solver of the controller at the final gamma (see the module docstring); the gamma search uses the
+        existence test of Theorem 17.1 with either.
     balance : bool
         Balance the plant's states before solving.
     norm_tol : float
@@ -778,58 +937,62 @@ def hinfsyn(P: GeneralizedPlant, *, gamma: float | None = None, gamma_rel: float
     A, B, C, D, dt = _continuous_data(P, balance)
     solve = _SOLVERS[method]
     dims = (P.nw, P.ncon, P.nz, P.nmeas)
+    normal = _normalize(A, B, C, D, *dims)
     history: list[tuple[float, bool]] = []
     solves = 0
 
-    psis: dict[float, float] = {}
+    indicators: dict[float, tuple[float, ...]] = {}
 
-    def attempt(g: float):
-        nonlocal solves
+    def check_time():
         if time.perf_counter() - t0 > time_limit_s:
             lo_s = max((h for h, ok in history if not ok), default=float("nan"))
             hi_s = min((h for h, ok in history if ok), default=float("nan"))
             raise TimeLimitError(f"H-infinity synthesis exceeded its time limit of {time_limit_s:g} s after "
-                                 f"{solves} solves (gamma bracket [{lo_s:.6g}, {hi_s:.6g}]); raise time_limit_s, "
-                                 "relax rtol, or reduce the plant order")
+                                 f"{solves} gamma tests (gamma bracket [{lo_s:.6g}, {hi_s:.6g}]); raise "
+                                 "time_limit_s, relax rtol, or reduce the plant order")
+
+    def feasible(g: float) -> bool:
+        """The existence test of Theorem 17.1 at ``g`` (no controller is built during the search)."""
+        nonlocal solves
+        check_time()
         solves += 1
         try:
-            K, psi = solve(A, B, C, D, *dims, g)
+            ric = _riccati_pair(normal, g)
+        except _Infeasible:
+            history.append((g, False))
+            return False
+        history.append((g, True))
+        indicators[g] = ric.indicators
+        return True
+
+    def design(g: float):
+        """A controller at ``g`` by the chosen method, accepted only if it stabilizes ``P``."""
+        nonlocal solves
+        check_time()
+        solves += 1
+        try:
+            K = solve(A, B, C, D, *dims, g, normal=normal)
             ok = _closed_loop_ok(A, B, C, D, *dims, K)
         except _Infeasible:
-            K, psi, ok = None, None, False
+            K, ok = None, False
         history.append((g, ok))
-        if ok and psi is not None:
-            psis[g] = psi
         return K if ok else None
 
     def next_gamma(lo: float, hi: float, stalled: bool) -> tuple[float, str]:
-        """Geometric bisection or, with method="dgkf", a safeguarded interpolation step.
+        """Geometric bisection, or a safeguarded step to the extrapolated optimum.
 
-        The DGKF solve returns ``psi``, a distance to infeasibility that goes to 0 smoothly as gamma decreases
-        to gamma_opt. Through the smallest feasible gammas, gamma(psi) is interpolated (secant with two points,
-        inverse quadratic with three, as in Brent's method) and evaluated at psi = 0; the next gamma is that
-        estimate nudged to the feasible side, or, once the estimate is within rtol of the upper end, a point
-        rtol below it to close the bracket. Any estimate outside the bracket, or two steps that fail to halve
-        it, fall back to bisection, so the search never takes more steps than bisection plus a few.
+        Every feasible test returns indicators of how far each existence condition is from failing
+        (:data:`_INDICATORS`); :func:`_threshold_estimate` extrapolates them to gamma_opt from the smallest
+        feasible gammas. The next gamma is that estimate nudged to the feasible side, or, once the estimate is
+        within rtol of the upper end, a point rtol below it to close the bracket. An estimate outside the
+        bracket, or a stalled search, falls back to bisection, so the search never takes more steps than
+        bisection plus a few.
         """
         g_bis = (math.sqrt(lo * hi) if lo > 0 else hi / 4.0), "bisect"
-        feas = sorted(psis.items())[:3]
-        if len(feas) < 2 or lo <= 0 or feas[0][0] != hi:
+        if stalled or lo <= 0:
             return g_bis
-        gs = [f[0] for f in feas]
-        ps = [f[1] for f in feas]
-        if not all(p > 0 for p in ps) or len(set(ps)) != len(ps):
-            return g_bis
-        root = 0.0
-        for i in range(len(gs)):  # Lagrange interpolation of gamma(psi) at psi = 0
-            term = gs[i]
-            for j in range(len(gs)):
-                if j != i:
-                    term *= (0.0 - ps[j]) / (ps[i] - ps[j])
-            root += term
-        if not math.isfinite(root) or root <= 0:
-            return g_bis
-        if stalled:
+        root = _threshold_estimate(sorted(indicators.items())[:3])
+        if root is None:
             return g_bis
         if hi / root - 1.0 <= rtol:
             g, kind = hi / (1.0 + 0.9 * rtol), "close"
@@ -845,7 +1008,7 @@ def hinfsyn(P: GeneralizedPlant, *, gamma: float | None = None, gamma_rel: float
         gamma_opt = gamma
         gamma_lower = bound
         design_gamma = gamma
-        K = attempt(design_gamma)
+        K = design(design_gamma)
         if K is None:
             raise SynthesisError(f"no stabilizing controller achieves gamma = {gamma:.6g} (the feedthrough bound "
                                  f"is {bound:.6g}); try a larger gamma or let hinfsyn search (gamma=None)")
@@ -855,13 +1018,13 @@ def hinfsyn(P: GeneralizedPlant, *, gamma: float | None = None, gamma_rel: float
         if gmax <= lo:
             raise InputError("gamma_max", f"must exceed the lower end of the search ({lo:.6g}), got {gmax:.6g}")
         g = min(gmax, max(1.0, 2.0 * lo))
-        if attempt(g) is not None:
+        if feasible(g):
             hi = g
             while True:  # search down for an infeasible point
                 g = hi / 4.0
                 if g <= lo or g < 1e-12 * hi:
                     break
-                if attempt(g) is not None:
+                if feasible(g):
                     hi = g
                 else:
                     lo = g
@@ -875,7 +1038,7 @@ def hinfsyn(P: GeneralizedPlant, *, gamma: float | None = None, gamma_rel: float
                         f"no stabilizing controller with gamma <= {gmax:.6g}: the problem is infeasible or badly "
                         "scaled; check the weights (units and magnitudes) or raise gamma_max")
                 g = min(gmax, 4.0 * g)
-                if attempt(g) is not None:
+                if feasible(g):
                     hi = g
                 else:
                     lo = g
@@ -888,7 +1051,7 @@ def hinfsyn(P: GeneralizedPlant, *, gamma: float | None = None, gamma_rel: float
         while hi / max(lo, 1e-300) - 1.0 > rtol:
             stalled = stalled or n_interp >= 6 or misses >= 2
             g, kind = next_gamma(lo, hi, stalled)
-            ok = attempt(g) is not None
+            ok = feasible(g)
             if ok:
                 hi = g
             else:
@@ -903,7 +1066,7 @@ def hinfsyn(P: GeneralizedPlant, *, gamma: float | None = None, gamma_rel: float
     t_bis = time.perf_counter() - t1
     t_final0 = time.perf_counter()
     if gamma is None:
-        K = attempt(design_gamma)
+        K = design(design_gamma)
         if K is None:
             raise SynthesisError(f"the final solve at gamma = {design_gamma:.6g} failed although gamma_opt = "
                                  f"{gamma_opt:.6g} was feasible: numerical trouble; try the other method or a "

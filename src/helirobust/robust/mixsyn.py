@@ -131,7 +131,8 @@ def channel_weight(W, channels: Sequence[str], label: str, dt: float = 0.0) -> c
     if Ws.nstates and abs(wdt - dt) > 1e-12 * max(1.0, dt):
         kind = f"discrete with dt = {dt}" if dt else "continuous"
         raise WeightError(label, f"has sample time {wdt} but the plant is {kind}; weights and plant must match")
-    validate_weight(Ws, name=label)
+    # Ws is valid as built: diagonal_weight validated every channel (a block-diagonal weight's poles and zeros are
+    # its channels') or the square MIMO weight as a whole.
     A, B, C, D, _ = ss_data(Ws)
     return named_ss(A, B, C, D, dt, inputs=list(channels), outputs=outs,
                     states=list(Ws.state_labels) if Ws.nstates else None, name=label)
@@ -154,6 +155,64 @@ def _normal_rank(Gt: control.StateSpace) -> int:
         s = np.linalg.svd(Hk, compute_uv=False)
         ranks.append(int(np.sum(s > 1e-9 * max(s[0], 1e-300))) if s.size else 0)
     return max(ranks) if ranks else 0
+
+
+def _assemble(g, nt: int, nx: int, W1, W2, W3, Wn):
+    """State-space data of the mixed-sensitivity plant, written out from the loop of the module docstring.
+
+    States ``[x_G; x_W1; x_W2; x_W3; x_Wn]``, inputs ``[r; n; u]``, outputs ``[z1; z2; z3; e; m]`` with
+    ``e = r - y_t`` and ``m = y_x + Wn n``. The loop has no algebraic cycle (``u`` is an input of the
+    generalized plant), so every block enters once; the result equals a general interconnection of the blocks
+    (tested against python-control's ``interconnect``).
+    """
+    Ag, Bg, Cg, Dg = g
+    nu = Bg.shape[1]
+    Cgt, Cgx, Dgt, Dgx = Cg[:nt], Cg[nt:], Dg[:nt], Dg[nt:]
+    ws = [ss_data(W)[:4] if W is not None else None for W in (W1, W2, W3, Wn)]
+    sizes = [Ag.shape[0]] + [w[0].shape[0] if w is not None else 0 for w in ws]
+    off = np.concatenate([[0], np.cumsum(sizes)])
+    n = int(off[-1])
+    nz = sum(w[2].shape[0] for w in ws[:3] if w is not None)
+    nin, nout = nt + nx + nu, nz + nt + nx
+    A, B = np.zeros((n, n)), np.zeros((n, nin))
+    C, D = np.zeros((nout, n)), np.zeros((nout, nin))
+    ir, i_n, iu = slice(0, nt), slice(nt, nt + nx), slice(nt + nx, nin)
+    sg = slice(off[0], off[1])
+    A[sg, sg], B[sg, iu] = Ag, Bg
+    # e = r - Cgt xG - Dgt u (rows nz .. nz + nt)
+    re = slice(nz, nz + nt)
+    C[re, sg], D[re, ir], D[re, iu] = -Cgt, np.eye(nt), -Dgt
+    row = 0
+    for k, w in enumerate(ws[:3]):  # W1 on e, W2 on u, W3 on y_t
+        if w is None:
+            continue
+        a, b, c, d = w
+        sw, rz = slice(off[k + 1], off[k + 2]), slice(row, row + c.shape[0])
+        row += c.shape[0]
+        if k == 0:  # input e: its state-space rows are C[re], D[re]
+            A[sw, sw] = a
+            A[sw, :] += b @ C[re]
+            B[sw, :] += b @ D[re]
+            C[rz, sw] = c
+            C[rz, :] += d @ C[re]
+            D[rz, :] += d @ D[re]
+        elif k == 1:  # input u
+            A[sw, sw], B[sw, iu] = a, b
+            C[rz, sw], D[rz, iu] = c, d
+        else:  # input y_t = Cgt xG + Dgt u
+            A[sw, sw] = a
+            A[sw, sg], B[sw, iu] = b @ Cgt, b @ Dgt
+            C[rz, sw] = c
+            C[rz, sg], D[rz, iu] = d @ Cgt, d @ Dgt
+    # m = Cgx xG + Dgx u + Cn xWn + Dn n (rows nz + nt ..)
+    rm = slice(nz + nt, nout)
+    C[rm, sg], D[rm, iu] = Cgx, Dgx
+    if ws[3] is not None:
+        a, b, c, d = ws[3]
+        sw = slice(off[4], off[5])
+        A[sw, sw], B[sw, i_n] = a, b
+        C[rm, sw], D[rm, i_n] = c, d
+    return A, B, C, D
 
 
 def mixsyn_plant(G, tracked: Sequence[str], *, W1, W2=None, W3=None, extra_measurements: Sequence[str] = (),
@@ -247,55 +306,20 @@ def mixsyn_plant(G, tracked: Sequence[str], *, W1, W2=None, W3=None, extra_measu
     Wns = channel_weight(noise_weight, extras, "Wn", dt) if extras else None
 
     nt, nx = len(tracked), len(extras)
-    iu = [f"__u{i}" for i in range(nu)]
-    ig_t = [f"__gt{i}" for i in range(nt)]
-    ig_x = [f"__gx{i}" for i in range(nx)]
-    ir = [f"__r{i}" for i in range(nt)]
-    ie = [f"__e{i}" for i in range(nt)]
-    i_n = [f"__n{i}" for i in range(nx)]
-    inw = [f"__nw{i}" for i in range(nx)]
-    im = [f"__m{i}" for i in range(nx)]
-    iz1 = [f"__z1_{i}" for i in range(nt)]
-    iz2 = [f"__z2_{i}" for i in range(nu)]
-    iz3 = [f"__z3_{i}" for i in range(nt)]
-
-    A, B, C, D, _ = ss_data(Gs)
-    blocks = [named_ss(A, B, C, D, dt, inputs=iu, outputs=ig_t + ig_x,
-                       states=list(G.state_labels) if G.nstates else None, name="G")]
-    blocks.append(named_ss([], [], [], np.hstack([np.eye(nt), -np.eye(nt)]), dt, inputs=ir + ig_t, outputs=ie,
-                           name="err"))
-
-    def rename(W, ins, outs, nm):
-        # interconnect prefixes state names with the block name: strip the weight's own prefix first
-        a, b, c, d, _ = ss_data(W)
-        states = [s[len(nm) + 1:] if s.startswith(nm + "_") else s for s in W.state_labels] if W.nstates else None
-        return named_ss(a, b, c, d, dt, inputs=ins, outputs=outs, states=states, name=nm)
-
-    blocks.append(rename(W1s, ie, iz1, "W1"))
-    z_int, z_ext = list(iz1), [f"W1_{t}" for t in tracked]
+    w_ext = [f"r_{t}" for t in tracked] + [f"n_{x}" for x in extras]
+    y_ext = [f"e_{t}" for t in tracked] + list(extras)
+    z_ext = [f"W1_{t}" for t in tracked]
     if W2s is not None:
-        blocks.append(rename(W2s, iu, iz2, "W2"))
-        z_int += iz2
         z_ext += [f"W2_{c}" for c in controls]
     if W3s is not None:
-        blocks.append(rename(W3s, ig_t, iz3, "W3"))
-        z_int += iz3
         z_ext += [f"W3_{t}" for t in tracked]
-    if nx:
-        blocks.append(rename(Wns, i_n, inw, "Wn"))
-        blocks.append(named_ss([], [], [], np.hstack([np.eye(nx), np.eye(nx)]), dt, inputs=ig_x + inw, outputs=im,
-                               name="meas"))
-    w_int = ir + i_n
-    w_ext = [f"r_{t}" for t in tracked] + [f"n_{x}" for x in extras]
-    y_int = ie + im
-    y_ext = [f"e_{t}" for t in tracked] + list(extras)
-    ins = w_int + iu
-    outs_int = z_int + y_int
-    ic = control.interconnect(blocks, inplist=ins, outlist=outs_int, inputs=w_ext + list(controls),
-                              outputs=z_ext + y_ext, name=name)
-    Ai, Bi, Ci, Di, _ = ss_data(ic)
+    Ai, Bi, Ci, Di = _assemble(ss_data(Gs)[:4], nt, nx, W1s, W2s, W3s, Wns)
+    states = [f"G_{x}" for x in G.state_labels] if G.nstates else []
+    for nm, W in (("W1", W1s), ("W2", W2s), ("W3", W3s), ("Wn", Wns)):
+        if W is not None and W.nstates:
+            states += [x if x.startswith(nm + "_") else f"{nm}_{x}" for x in W.state_labels]
     sysn = named_ss(Ai, Bi, Ci, Di, dt, inputs=w_ext + list(controls), outputs=z_ext + y_ext,
-                    states=list(ic.state_labels) if ic.nstates else None, name=name)
+                    states=states or None, name=name)
     spec = MixsynSpec(
         scheme=scheme_name(W2s, W3s), G=Gs, tracked=tracked, extra_measurements=extras, controls=controls,
         references=tuple(f"r_{t}" for t in tracked), noises=tuple(f"n_{x}" for x in extras),

@@ -790,6 +790,90 @@ class _PointResult:
     direction: np.ndarray | None = None
 
 
+def _single_scalar(lay: _Layout) -> bool:
+    """The structure is one (possibly repeated) real or complex scalar block ``delta I_k``."""
+    return len(lay.slots) == 1 and lay.slots[0].block.is_scalar
+
+
+def _penalized_level(a: np.ndarray, b: np.ndarray, s_min: float) -> float:
+    """``argmin_{s >= s_min} s + _G_PENALTY * sum_i gamma_i(s)^2`` with ``gamma_i(s) = max(0, a_i - s) / (2|b_i|)``.
+
+    The level ``s = beta^2`` of the closed-form D-G certificate of one real scalar block (see
+    :func:`_scalar_block_bounds`): ``a_i = |lambda_i|^2`` and ``b_i = Im(lambda_i) != 0``. The objective is convex
+    and piecewise quadratic in ``s``; its derivative ``1 - sum_{a_i > s} w_i (a_i - s)`` (``w_i = _G_PENALTY /
+    (2 b_i^2)``) is increasing, so the minimizer is the root on the piece where it changes sign.
+    """
+    keep = a > s_min
+    if not np.any(keep):
+        return s_min
+    a, w = a[keep], _G_PENALTY / (2.0 * b[keep] ** 2)
+    order = np.argsort(-a)
+    a, w = a[order], w[order]
+    cw, cwa = np.cumsum(w), np.cumsum(w * a)
+    # derivative at the breakpoint a_k, where the terms j < k are active
+    dk = 1.0 - (np.concatenate([[0.0], cwa[:-1]]) - a * np.concatenate([[0.0], cw[:-1]]))
+    neg = np.nonzero(dk <= 0.0)[0]
+    k = int(neg[0]) if neg.size else len(a)  # dk[0] = 1: the root lies in [a_k, a_(k-1)], terms j < k active
+    s0 = (cwa[k - 1] - 1.0) / cw[k - 1]
+    return max(s_min, float(s0))
+
+
+def _scalar_block_bounds(Ms: np.ndarray, lay: _Layout) -> tuple[_PointResult, bool] | None:
+    """Bounds of one scalar block ``delta I_k`` from the eigendecomposition ``Ms = V diag(lambda) V^-1``.
+
+    ``Ms`` is normalized (``sigma_max = 1``). Lower bound: the largest ``|lambda|`` (complex block) or the
+    largest ``|lambda|`` over the real eigenvalues (real block, ``|Im lambda| <= _REAL_EIG_RTOL |lambda|``), with
+    ``Delta = I / lambda``. Upper bound: with ``W = V^-1``, ``D = W^H W`` and ``G = W^H diag(gamma) W`` the LMI
+    reads ``W^H diag(|lambda_i|^2 - 2 gamma_i Im(lambda_i) - beta^2) W <= 0``. A complex block takes ``G = 0``
+    (``beta = rho(M)``). A real block takes the level ``beta^2 = s`` that minimizes ``s + _G_PENALTY
+    ||gamma||^2`` with each ``gamma_i`` just bringing its eigenvalue's term down to ``s`` (and ``s >= lb^2``):
+    the objective of the D-G iteration (``||Gh||_F = ||gamma||`` in these coordinates) with the exact maximum,
+    so G stays bounded (``|gamma_i| <= |Im lambda_i| / _G_PENALTY``) and the bound continuous in ``M``.
+
+    Returns ``(point, tight)`` with the bound recomputed from ``(D, G)`` (valid whatever the rounding);
+    ``tight`` is False when that certificate is neither within ``1e-6`` (relative) of ``sqrt(s)`` nor below
+    ``_UPPER_ATOL`` (ill-conditioned eigenvectors of a nearly defective ``Ms``). None when the
+    eigendecomposition fails.
+    """
+    n = lay.n
+    try:
+        lam, V = np.linalg.eig(Ms)
+        W = np.linalg.inv(V)
+    except np.linalg.LinAlgError:
+        return None
+    if not (np.all(np.isfinite(lam)) and np.all(np.isfinite(W))):
+        return None
+    mag = np.abs(lam)
+    real = lay.has_real
+    if real:
+        ok = (np.abs(lam.imag) <= _REAL_EIG_RTOL * mag) & (mag > 0)
+        cand = np.where(ok, np.abs(lam.real), 0.0)
+    else:
+        ok = mag > 0
+        cand = mag
+    i = int(np.argmax(cand))
+    lb = float(cand[i])
+    Dp = None
+    if lb > 0:
+        Dp = np.eye(n, dtype=complex) / (complex(lam[i].real, 0.0) if real else lam[i])
+    a = mag * mag
+    if real:
+        b = lam.imag
+        s = _penalized_level(a[~ok], b[~ok], lb * lb)
+        big = (a > s) & (b != 0)
+        gam = np.zeros(n)
+        gam[big] = np.sign(b[big]) * (a[big] - s) / (2.0 * np.abs(b[big]))
+    else:
+        s = lb * lb
+    D = W.conj().T @ W
+    c = 1.0 / np.max(np.real(np.diag(D)))  # scale invariance (D, G) -> (cD, cG): unit largest diagonal of D
+    D = c * D
+    G = c * ((W.conj().T * gam) @ W) if real else np.zeros((n, n), dtype=complex)
+    u = _certificate_value(Ms, D, G)
+    tight = bool(u <= max(np.sqrt(s) * (1.0 + 1e-6), _UPPER_ATOL))
+    return _PointResult(u, lb, D, G, Dp, None, None, Dp if Dp is not None else np.eye(n, dtype=complex)), tight
+
+
 def _bounds_one(Mp, lay, dgp: _DGProblem, method: UpperMethod, x_warm, starts, rng, n_random) -> _PointResult:
     n = lay.n
     scale = float(np.linalg.norm(Mp, 2)) if Mp.size else 0.0
@@ -800,6 +884,17 @@ def _bounds_one(Mp, lay, dgp: _DGProblem, method: UpperMethod, x_warm, starts, r
             raise NumericalError("the matrix whose mu is computed has non-finite entries")
         return _PointResult(0.0, 0.0, I, Z, None, None, None)
     Ms = Mp / scale
+    closed = None
+    if method != "ab13md" and _single_scalar(lay):
+        # One scalar block: exact lower bound and a closed-form certificate (_scalar_block_bounds); the D-G
+        # iteration below only runs when rounding spoils that certificate.
+        res = _scalar_block_bounds(Ms, lay)
+        if res is not None:
+            closed, tight = res
+            if tight:
+                return _PointResult(closed.upper * scale, closed.lower * scale, closed.D, closed.G * scale,
+                                    None if closed.delta_p is None else closed.delta_p / scale, None, None,
+                                    closed.direction)
     best_u, best_D, best_G, x_out = 1.0, I, Z, None  # D = I, G = 0 certifies sigma_max
     # AB13MD can only see a repeated real scalar as independent scalars, and on some such matrices (the
     # helicopter's repeated mass block) it does not return. "auto" therefore uses the D-G iteration alone
@@ -832,6 +927,11 @@ def _bounds_one(Mp, lay, dgp: _DGProblem, method: UpperMethod, x_warm, starts, r
                     lb, Dp, vecs, direction = lb2, Dp2, vecs2, dir2
             best_u, best_D, best_G = u, Dx, Gx
         x_out = x
+    if closed is not None:
+        if closed.upper < best_u:
+            best_u, best_D, best_G = closed.upper, closed.D, closed.G
+        if closed.lower > lb:
+            lb, Dp, direction = closed.lower, closed.delta_p, closed.direction
     if lb > best_u * (1 + 1e-6) and not lay.has_real:
         raise NumericalError(f"mu lower bound {lb * scale:.6g} exceeds the certified upper bound {best_u * scale:.6g}")
     # G scales like M (its term is linear in M); D is scale free.
@@ -949,6 +1049,11 @@ class MuResult:
 def _assemble(structure, lay, omega, pts: list[_PointResult], M: np.ndarray, refined, method, stable) -> MuResult:
     upper = np.array([p.upper for p in pts])
     lower = np.array([p.lower for p in pts])
+    # Where mu is known exactly (one scalar block at a real eigenvalue) the two bounds are the same number computed
+    # two ways and can differ by rounding: a lower bound above the certified upper bound by at most 1e-9
+    # (relative) is reported equal to it, so lower <= upper holds everywhere.
+    rounding = (lower > upper) & (lower <= upper * (1.0 + 1e-9))
+    lower = np.where(rounding, upper, lower)
     nf = len(pts)
     deltas = np.zeros((nf, structure.rows, structure.cols), dtype=complex)
     for k, p in enumerate(pts):
