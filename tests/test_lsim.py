@@ -153,6 +153,22 @@ def test_mimo_simulation_matches_scipy_lsim(rng, recursion, method, interp):
     np.testing.assert_array_equal(r.output("out1"), r.y[:, 1])
 
 
+@pytest.mark.parametrize("method,interp", [("zoh", False), ("foh", True)])
+def test_piecewise_constant_inputs_match_scipy_lsim(rng, method, interp):
+    """Constant stretches (where the lifted recursion shares one input product between blocks) then changes."""
+    sys = _stable_system(rng, 6, 2, 2)
+    t = np.arange(701) * 0.01
+    U = np.zeros((t.size, 2))
+    U[100:400, 0] = 1.0  # a step and its end, not on block boundaries
+    U[250:, 1] = -0.5
+    U[550:600] = rng.standard_normal((50, 2))  # a stretch with no repetition at all
+    x0 = rng.standard_normal(6)
+    # independent reference: scipy.signal.lsim (interp=False is a zero-order hold, True a first-order hold)
+    _, yref, _ = scipy.signal.lsim((sys.A, sys.B, sys.C, sys.D), U, t, X0=x0, interp=interp)
+    r = lsim.simulate(sys, t, U, x0, method=method, keep_states=False, recursion="lifted")
+    np.testing.assert_allclose(r.y, yref, rtol=0, atol=1e-11 * np.abs(yref).max())
+
+
 def test_simulation_matches_control_forced_response(rng):
     sys = _stable_system(rng, 6, 2, 3)
     t = np.linspace(0, 4, 401)

@@ -788,15 +788,37 @@ def _sim_lifted(P, Gn, Gx, C, D, UT, x0, L, bound, foh, Y, x_fallback):
             if k < nt:
                 for l in range(m):
                     Ub[b, jj * m + l] = UT[l, k]
-    Wb = np.empty((nbnd, n))  # input part of the next block start
-    _mm_rows(Ub, RT, Wb)
+    # Blocks whose input samples repeat the previous block's (a step, a zero or any constant input) share
+    # its input contributions: the products below run over the distinct rows only. rep[b] is the distinct row
+    # of block b.
+    rep = np.empty(nbnd, dtype=np.int64)
+    nd = 0
+    for b in range(nbnd):
+        same = b > 0
+        if same:
+            for j in range(mu):
+                if Ub[b, j] != Ub[b - 1, j]:
+                    same = False
+                    break
+        if same:
+            rep[b] = rep[b - 1]
+        else:
+            rep[b] = nd
+            nd += 1
+    Ud = np.empty((nd, mu))
+    for b in range(nbnd):
+        for j in range(mu):
+            Ud[rep[b], j] = Ub[b, j]
+    Wd = np.empty((nd, n))  # input part of the next block start, per distinct input row
+    _mm_rows(Ud, RT, Wd)
     Xb = np.empty((nbnd, n))
     for i in range(n):
         Xb[0, i] = x0[i]
     bad = -1
     for b in range(nbnd - 1):
+        rb = rep[b]
         for i in range(n):
-            acc = Wb[b, i]
+            acc = Wd[rb, i]
             for j in range(n):
                 acc += PL[i, j] * Xb[b, j]
             Xb[b + 1, i] = acc
@@ -808,13 +830,15 @@ def _sim_lifted(P, Gn, Gx, C, D, UT, x0, L, bound, foh, Y, x_fallback):
     nfull = nbnd - 1 if bad < 0 else bad
     if nfull > 0:
         Yb = np.empty((nfull, L * ny))
-        Yu = np.empty((nfull, L * ny))
         _mm_rows(Xb[:nfull], MO, Yb)
-        _mm_rows(Ub[:nfull], MU, Yu)
+        nu_rows = rep[nfull - 1] + 1
+        Yu = np.empty((nu_rows, L * ny))
+        _mm_rows(Ud[:nu_rows], MU, Yu)
         for b in range(nfull):
+            rb = rep[b]
             for kk in range(L):
                 for i in range(ny):
-                    Y[b * L + kk, i] = Yb[b, kk * ny + i] + Yu[b, kk * ny + i]
+                    Y[b * L + kk, i] = Yb[b, kk * ny + i] + Yu[rb, kk * ny + i]
     # the caller runs the rest (the last block, or the failing one onwards) with the direct recursion
     for i in range(n):
         x_fallback[i] = Xb[nfull, i]
@@ -893,8 +917,11 @@ def _choose_block(n: int, m: int, ny: int, nt: int, foh: bool, keep_states: bool
             continue
         # precomputation (C P^q, P^q Gamma, Markov parameters, P^L), then per step: block-start update,
         # its input part, and the output product [x, u_b] @ M
-        pre = L * ny * n * n + h * L * n * n * m + int(math.log2(L)) * n ** 3 + h * L * ny * n * m
-        per_step = n * n / L + (L + 1) * m * n / L + (n + (L + 1) * m) * ny
+        # Weights calibrated on measured times (docs/performance.md): the precomputation's matrix-matrix
+        # products and the BLAS output product run at about twice the speed per multiply-add of the
+        # sample-by-sample matrix-vector loops.
+        pre = 0.5 * (L * ny * n * n + h * L * n * n * m + int(math.log2(L)) * n ** 3 + h * L * ny * n * m)
+        per_step = n * n / L + (L + 1) * m * n / L + 0.5 * (n + (L + 1) * m) * ny
         cost = pre + nt * per_step
         if cost < best:
             best_L, best = L, cost
