@@ -27,7 +27,8 @@ test-all: $(STAMP)
 	OPENBLAS_NUM_THREADS=1 MPLBACKEND=Agg $(BIN)/python -m pytest -q
 
 bench: $(STAMP)
-	$(BIN)/python -m helirobust.bench
+	bash scripts/ensure-octave
+	OPENBLAS_NUM_THREADS=1 $(BIN)/python -m helirobust.bench
 
 clean:
 	rm -rf $(VENV) out build src/*.egg-info
