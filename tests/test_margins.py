@@ -124,6 +124,21 @@ def test_decoupled_loops_reduce_to_siso():
     assert rep.input_loops[0].classical.phase_margin_deg == pytest.approx(180 - np.degrees(np.arctan(np.sqrt(8))))
 
 
+def test_multiloop_margin_never_exceeds_loop_at_a_time_even_on_a_coarse_grid():
+    G, K = _diag_plant(), _static(np.diag([3.0, 1.0]))
+    coarse = np.array([1e-3, 1e3])  # misses both loops' peaks (at 0 rad/s for these first-order loops)
+    rep = mg.margins(G, K, omega=coarse)
+    li = min(lm.disk.alpha for lm in rep.input_loops)
+    # a perturbation of one channel is in the multiloop structure (theory, Seiler et al. 2020): the loop peak
+    # frequencies join the grid, so alpha_multi <= alpha_loop holds whatever the grid
+    assert rep.input_multiloop.disk.alpha <= li * (1 + 1e-9)
+    bare = mg.multiloop_disk_margin(G, K, omega=coarse, refine=False)
+    withf = mg.multiloop_disk_margin(G, K, omega=coarse, refine=False,
+                                     extra_frequencies=[lm.disk.frequency_rad_s for lm in rep.input_loops])
+    assert withf.disk.alpha <= bare.disk.alpha * (1 + 1e-12)
+    assert withf.disk.alpha == pytest.approx(li, rel=1e-6)  # diagonal S: closed form max |S_kk - 1/2|
+
+
 def _satellite(a=10.0):
     # Spinning satellite (Doyle; Skogestad & Postlethwaite, Example 3.12): good loop-at-a-time margins,
     # poor margins for simultaneous perturbations.

@@ -725,9 +725,9 @@ def bench_octave(Gt, W1, W2, gamma_ours: float, t_ours: Timing, mem: float,
     with tempfile.TemporaryDirectory() as tmp:
         mat = Path(tmp) / "sks.mat"
         data = {}
-        for key, sys in (("G", Gt), ("W1", W1), ("W2", W2)):
+        for key, ss_ in (("G", Gt), ("W1", W1), ("W2", W2)):
             for m in "ABCD":
-                data[f"{key}{m}"] = np.atleast_2d(np.asarray(getattr(sys, m), dtype=float))
+                data[f"{key}{m}"] = np.atleast_2d(np.asarray(getattr(ss_, m), dtype=float))
         scipy.io.savemat(mat, data)
         script = Path(tmp) / "bench_mixsyn.m"
         script.write_text(_OCTAVE_SCRIPT.format(mat=str(mat), runs=settings.peer_repeats))

@@ -97,8 +97,8 @@ import scipy.linalg
 
 from ..errors import InputError, NumericalError, UnsupportedError, WellPosednessError
 from ..robust import uncertain as unc
-from ..robust.margins import (LoopMargins, MarginsReport, MultiloopDiskMargin, disk_margin_from_alpha,
-                              loop_at_a_time, sensitivity)
+from ..robust.margins import (LoopMargins, MarginsReport, MultiloopDiskMargin, loop_at_a_time,
+                              multiloop_disk_margin, sensitivity)
 from ..robust.mixsyn import MixsynSpec, mixsyn_plant
 from ..robust.mu import (MuResult, RealParameterMargin, RobustStabilityMargin, StabilitySampling, mu_analysis,
                          real_parameter_margin_scan, robust_stability_margin, stability_sampling)
@@ -626,27 +626,11 @@ def _plant_for(G: control.StateSpace, K: control.StateSpace) -> control.StateSpa
 
 def _multiloop(G: control.StateSpace, Ky: control.StateSpace, location: str, omega: np.ndarray, refine: bool,
                rng: np.random.Generator | None, loops: Sequence[LoopMargins] = ()) -> MultiloopDiskMargin:
-    """Multiloop disk margin (Seiler, Packard & Gahinet 2020, Eq. 24) with the D-G mu upper bound.
-
-    The same computation as :func:`helirobust.robust.margins.multiloop_disk_margin` (balanced disk, skew 0:
-    ``alpha = 1 / sup mu(S - I/2)`` over diagonal complex scalars) with ``method="dg"``. The peak frequencies of
-    the loop-at-a-time margins (``loops``) join the grid: ``mu(S - I/2) >= |S_kk - 1/2|`` (a perturbation of one
-    channel is in the structure), so the multiloop margin then never exceeds the loop-at-a-time one, however
-    coarse the grid.
-    """
-    S = sensitivity(G, Ky, location=location, sign=+1)
-    A, B, C, D = (np.asarray(m, dtype=float) for m in (S.A, S.B, S.C, S.D))
-    names = tuple(S.input_labels)
-    E = control.ss(A, B, C, D - 0.5 * np.eye(len(names)))
-    st = BlockStructure(tuple(Block.complex(f"f_{n}") for n in names))
-    extra = [lm.disk.frequency_rad_s for lm in loops
-             if lm.disk.frequency_rad_s is not None and not math.isnan(lm.disk.frequency_rad_s)]
-    w = np.union1d(np.asarray(omega, dtype=float), [np.inf] + [abs(f) for f in extra])
-    res = mu_analysis(E, st, w, method="dg", refine=refine, rng=rng, n_random_starts=1 if rng is not None else 2)
-    alpha = math.inf if res.peak_upper == 0 else 1.0 / res.peak_upper
-    alpha_d = math.inf if res.peak_lower == 0 else 1.0 / res.peak_lower
-    return MultiloopDiskMargin(location, names, disk_margin_from_alpha(alpha, 0.0, res.peak_frequency_rad_s),
-                               float(alpha_d), res)
+    """Multiloop disk margin (Seiler, Packard & Gahinet 2020, Eq. 24) with the D-G mu upper bound: balanced disk,
+    the loop-at-a-time peak frequencies on the grid (:func:`helirobust.robust.margins.multiloop_disk_margin`)."""
+    return multiloop_disk_margin(G, Ky, location=location, sign=+1, omega=omega, method="dg", refine=refine,
+                                 extra_frequencies=[lm.disk.frequency_rad_s for lm in loops], rng=rng,
+                                 n_random_starts=1 if rng is not None else 2)
 
 
 def loop_margins(G: control.StateSpace, K: control.StateSpace, *, omega=None, classical_omega=None,

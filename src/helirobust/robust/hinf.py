@@ -329,7 +329,7 @@ def check_assumptions(P: GeneralizedPlant, *, raise_on_failure: bool = True, ran
     """
     b = P.blocks()
     A, B1, B2, C1, C2 = b.A, b.B1, b.B2, b.C1, b.C2
-    D11, D12, D21 = b.D11, b.D12, b.D21
+    D12, D21 = b.D12, b.D21
     dt = b.dt
     n = A.shape[0]
     states = P.states

@@ -39,6 +39,7 @@ lower factors ``1/|L|`` at the phase crossovers) and the phase margin at the gai
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -48,7 +49,7 @@ import scipy.optimize
 import slycot
 
 from helirobust.errors import InputError, NumericalError
-from helirobust.robust.mu import MuResult, default_frequency_grid, mu_analysis
+from helirobust.robust.mu import MuResult, UpperMethod, default_frequency_grid, mu_analysis
 from helirobust.robust.structure import Block, BlockStructure
 
 __all__ = [
@@ -573,12 +574,31 @@ def loop_at_a_time(G, K, *, location: Location = "input", sign: int = -1, skew: 
 
 
 def multiloop_disk_margin(G, K, *, location: Location = "input", sign: int = -1, skew: float = 0.0,
-                          omega=None, rng: np.random.Generator | None = None) -> MultiloopDiskMargin:
+                          omega=None, extra_frequencies=(), method: UpperMethod = "dg", refine: bool = True,
+                          rng: np.random.Generator | None = None, n_random_starts: int = 2) -> MultiloopDiskMargin:
     """Disk margin for simultaneous independent perturbations ``f_k`` of every channel at ``location``.
 
     ``alpha = 1 / sup_omega mu_Delta(S + (sigma - 1)/2 I)`` with ``Delta`` diagonal complex (one scalar per
     channel), Seiler, Packard & Gahinet (2020), Sec. "Multiloop disk margins". The mu sweep
     (:func:`~helirobust.robust.mu.mu_analysis`) refines its peak in frequency.
+
+    Parameters
+    ----------
+    G, K, location, sign, skew
+        As in :func:`margins`.
+    omega : array_like, optional
+        Grid of the mu sweep (rad/s); ``inf`` is always added (the peak of ``S - I/2`` is often there).
+    extra_frequencies : sequence of float
+        Frequencies added to the grid, e.g. the peaks of the loop-at-a-time margins: ``mu(S - I/2) >=
+        |S_kk - 1/2|`` (a perturbation of one channel is in the structure), so with them on the grid the
+        multiloop margin never exceeds the loop-at-a-time one, however coarse the grid.
+    method : {"dg", "auto", "ab13md"}
+        Mu upper bound (:func:`~helirobust.robust.mu.mu_bounds`). The default is our D-G iteration: SLICOT
+        AB13MD (which "auto" tries first for complex scalars) was seen not to return on an 8-channel loop.
+    refine : bool
+        Refine the peak in frequency.
+    rng, n_random_starts
+        Extra random starts of the mu lower bound.
     """
     skew = _check_skew(skew)
     S = sensitivity(G, K, location=location, sign=sign)
@@ -590,15 +610,16 @@ def multiloop_disk_margin(G, K, *, location: Location = "input", sign: int = -1,
     st = BlockStructure(tuple(Block.complex(f"f_{n}") for n in names))
     if omega is None:
         omega = default_frequency_grid(G, K, n=200)
-    omega = np.union1d(np.asarray(omega, dtype=float), [np.inf])  # the peak of S - 1/2 is often at infinity
-    res = mu_analysis(E, st, omega, rng=rng)
+    extra = [abs(float(f)) for f in extra_frequencies if f is not None and not math.isnan(float(f))]
+    omega = np.union1d(np.asarray(omega, dtype=float), [np.inf] + extra)
+    res = mu_analysis(E, st, omega, method=method, refine=refine, rng=rng, n_random_starts=n_random_starts)
     alpha = np.inf if res.peak_upper == 0 else 1.0 / res.peak_upper
     alpha_d = np.inf if res.peak_lower == 0 else 1.0 / res.peak_lower
     return MultiloopDiskMargin(location, names, disk_margin_from_alpha(alpha, skew, res.peak_frequency_rad_s),
                                float(alpha_d), res)
 
 
-def margins(G, K, *, sign: int = -1, skew: float = 0.0, omega=None,
+def margins(G, K, *, sign: int = -1, skew: float = 0.0, omega=None, method: UpperMethod = "dg",
             rng: np.random.Generator | None = None) -> MarginsReport:
     """All margins of the loop ``y = G u``, ``u = sign * K y``: loop at a time and multiloop, input and output.
 
@@ -614,6 +635,8 @@ def margins(G, K, *, sign: int = -1, skew: float = 0.0, omega=None,
         Disk skew in [-1, 1] (0: balanced, Seiler et al. 2020).
     omega : array_like, optional
         Frequency grid (rad/s) for the multiloop mu sweeps and the classical-margin search.
+    method : {"dg", "auto", "ab13md"}
+        Mu upper bound of the multiloop margins (see :func:`multiloop_disk_margin`).
     rng : numpy.random.Generator, optional
         Extra random starts for the mu lower bound.
 
@@ -631,12 +654,12 @@ def margins(G, K, *, sign: int = -1, skew: float = 0.0, omega=None,
         raise NumericalError("the nominal closed loop is unstable: its margins are zero; check the feedback sign "
                              f"(sign={sign} means u = {'-' if sign < 0 else '+'}K y)")
     grid = default_frequency_grid(G, K, n=200) if omega is None else omega
-    return MarginsReport(
-        sign=sign,
-        skew=skew,
-        closed_loop_stable=stable,
-        input_loops=loop_at_a_time(G, K, location="input", sign=sign, skew=skew, omega=omega),
-        output_loops=loop_at_a_time(G, K, location="output", sign=sign, skew=skew, omega=omega),
-        input_multiloop=multiloop_disk_margin(G, K, location="input", sign=sign, skew=skew, omega=grid, rng=rng),
-        output_multiloop=multiloop_disk_margin(G, K, location="output", sign=sign, skew=skew, omega=grid, rng=rng),
-    )
+    li = loop_at_a_time(G, K, location="input", sign=sign, skew=skew, omega=omega)
+    lo = loop_at_a_time(G, K, location="output", sign=sign, skew=skew, omega=omega)
+
+    def multi(location: Location, loops: tuple[LoopMargins, ...]) -> MultiloopDiskMargin:
+        return multiloop_disk_margin(G, K, location=location, sign=sign, skew=skew, omega=grid, method=method,
+                                     extra_frequencies=[lm.disk.frequency_rad_s for lm in loops], rng=rng)
+
+    return MarginsReport(sign=sign, skew=skew, closed_loop_stable=stable, input_loops=li, output_loops=lo,
+                         input_multiloop=multi("input", li), output_multiloop=multi("output", lo))
