@@ -92,12 +92,13 @@ def test_text_summary_names_the_margin(quick_run, capsys):
 
 
 def test_default_scenarios_follow_the_tracked_channels():
-    assert cli_analyze.default_scenario(["theta", "phi"]) == "hover-small"
-    assert cli_analyze.default_scenario(["u", "v"]) == "translation-small"
     from helirobust.errors import InputError
+    from helirobust.heli.simulate import default_check_scenario
 
+    assert default_check_scenario(["theta", "phi"]) == "hover-small"
+    assert default_check_scenario(["u", "v"]) == "translation-small"
     with pytest.raises(InputError, match="--scenario"):
-        cli_analyze.default_scenario(["w"])
+        default_check_scenario(["w"])
 
 
 def test_missing_design_folder_is_one_line(capsys, tmp_path):

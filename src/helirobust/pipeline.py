@@ -1273,12 +1273,19 @@ def _analyze(folders: Mapping[str, str], quick: bool, mass_range: float, seed: i
     """
     from .heli.analysis import AnalysisOptions, analyze_design
     from .heli.design import load_design
+    from .heli.scenarios import load_scenario
+    from .heli.simulate import check_flight_hook, default_check_scenario
 
     options = AnalysisOptions.for_mode(quick, mass_range=float(mass_range))
     out = {}
     for name, folder in folders.items():
         t0 = time.perf_counter()
-        res = analyze_design(load_design(folder), rng=stage_rng(seed, f"{name}/analysis"), options=options)
+        loaded = load_design(folder)
+        hook = None  # the nonlinear column of the reduction and baseline tables, as helirobust analyze flies it
+        if loaded.airframe() is not None and loaded.trim is not None:
+            hook = check_flight_hook(loaded, load_scenario(default_check_scenario(loaded.tracked)), quick=quick,
+                                     seed=seed)
+        res = analyze_design(loaded, rng=stage_rng(seed, f"{name}/analysis"), options=options, time_domain=hook)
         out[name] = (to_jsonable(res.summary()), time.perf_counter() - t0)
     return out
 

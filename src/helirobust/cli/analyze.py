@@ -29,10 +29,7 @@ from pathlib import Path
 
 from ._common import emit_json, parse_float, parse_seed
 
-__all__ = ["register", "simulation_hook", "default_scenario"]
-
-#: Length of the nonlinear check flights (s), quick and full.
-NONLINEAR_DURATION_S = {True: 8.0, False: 20.0}
+__all__ = ["register"]
 
 
 def register(subparsers) -> None:
@@ -59,64 +56,6 @@ def register(subparsers) -> None:
     p.set_defaults(func=_cmd_analyze)
 
 
-def default_scenario(tracked) -> str:
-    """The realistic scenario of a design's flight: ``hover-small`` (attitude) or ``translation-small``
-    (velocity)."""
-    from ..errors import InputError
-
-    t = set(tracked)
-    if t <= {"theta", "phi"}:
-        return "hover-small"
-    if t <= {"u", "v"}:
-        return "translation-small"
-    raise InputError("--scenario", f"no default scenario for a design tracking {sorted(t)}; name one")
-
-
-def simulation_hook(loaded, scenario, *, duration_s: float, seed: int):
-    """A :data:`helirobust.heli.analysis.TimeDomainHook` that flies a controller on the nonlinear model.
-
-    Every controller flies the same scenario with the same sensor noise (``numpy.random.default_rng(seed)``
-    for each flight: common random numbers), at the flight computer's 100 Hz, from the design's trim, with
-    saturation and servos (:func:`helirobust.heli.simulate.simulate_nonlinear_design`).
-
-    Parameters
-    ----------
-    loaded : LoadedDesign
-        An airframe design (it gives the trim point and the airframe).
-    scenario : Scenario
-    duration_s : float
-        Length of each flight (s).
-    seed : int
-    """
-    import numpy as np
-
-    from ..heli.analysis import TimeDomainCheck
-    from ..heli.simulate import LoopModel, loop_from_design, simulate_nonlinear_design
-
-    base = loop_from_design(loaded)
-
-    def hook(label: str, K) -> TimeDomainCheck:
-        loop = LoopModel(plant=base.plant, controller=K, trim_point=base.trim_point, airframe=base.airframe,
-                         name=f"{base.name} {label}")
-        run = simulate_nonlinear_design(loop, scenario, np.random.default_rng(seed), duration_s=duration_s)
-        r = run.result
-        rms, peak = {}, {}
-        for ch in r.tracked:
-            e = r.references[ch] - r.outputs[ch]
-            rms[ch] = float(np.sqrt(np.mean(e ** 2))) if e.size else math.nan
-            peak[ch] = float(np.max(np.abs(e))) if e.size else math.nan
-        u = np.column_stack([r.controls[c] for c in r.controls.names]) if len(r.controls.names) else np.zeros((0, 0))
-        sat = np.column_stack([r.saturated[c] for c in r.saturated.names]) if len(r.saturated.names) else None
-        return TimeDomainCheck(scenario=scenario.name, kind="nonlinear", status=r.status.value, reason=r.reason,
-                               duration_s=float(r.t[-1] - r.t[0]) if r.t.size else 0.0, tracking_rms=rms,
-                               max_tracking_error=peak,
-                               peak_control=float(np.max(np.abs(u))) if u.size else math.nan,
-                               saturated_fraction=float(np.mean(np.any(sat, axis=1))) if sat is not None and sat.size
-                               else 0.0)
-
-    return hook
-
-
 def _cmd_analyze(args) -> int:
     import numpy as np
 
@@ -139,15 +78,14 @@ def _cmd_analyze(args) -> int:
     hook = None
     if not args.no_nonlinear:
         from ..heli.scenarios import load_scenario
+        from ..heli.simulate import check_flight_hook, default_check_scenario
 
-        name = args.scenario or default_scenario(loaded.tracked)
-        scenario = load_scenario(name)
+        scenario = load_scenario(args.scenario or default_check_scenario(loaded.tracked))
         if loaded.airframe() is None or loaded.trim is None:
             print(f"helirobust: note: design {loaded.config.name!r} has no airframe and trim: no nonlinear flights",
                   file=sys.stderr)
         else:
-            hook = simulation_hook(loaded, scenario, duration_s=min(NONLINEAR_DURATION_S[args.quick],
-                                                                    scenario.duration_s), seed=seed)
+            hook = check_flight_hook(loaded, scenario, quick=args.quick, seed=seed)
     result = analyze_design(loaded, rng=np.random.default_rng(seed), options=options, time_domain=hook)
     summary = result.summary()
     out.mkdir(parents=True, exist_ok=True)

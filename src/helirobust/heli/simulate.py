@@ -70,6 +70,9 @@ from .trim import TrimPoint
 from .uncertainty import DEFAULT_MASS_RANGE, UncertainModel, mass_uncertainty
 
 __all__ = [
+    "CHECK_FLIGHT_S",
+    "check_flight_hook",
+    "default_check_scenario",
     "DEFAULT_DELTAS",
     "DEFAULT_NONLINEAR_RATE_HZ",
     "LoopModel",
@@ -1278,3 +1281,75 @@ def compare_linear_nonlinear(loop: LoopModel, scenario: Scenario, rng: np.random
         prediction[name] = full[:n]
     cmp_ = _ns.compare_with_linear(run.raw, prediction)
     return LinearNonlinearComparison(linear=lin, nonlinear=run.result, comparison=cmp_, raw=run.raw)
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Nonlinear check flights for the analysis (its time-domain hook)
+# --------------------------------------------------------------------------------------------------------------
+
+#: Length of the analysis's nonlinear check flights (s), quick and full.
+CHECK_FLIGHT_S = {True: 8.0, False: 20.0}
+
+
+def default_check_scenario(tracked) -> str:
+    """The realistic scenario of a design's check flights: ``hover-small`` (attitude) or ``translation-small``
+    (velocity).
+
+    Raises
+    ------
+    InputError
+        (field ``--scenario``) for tracked outputs that are neither attitudes nor velocities.
+    """
+    t = set(tracked)
+    if t <= {"theta", "phi"}:
+        return "hover-small"
+    if t <= {"u", "v"}:
+        return "translation-small"
+    raise InputError("--scenario", f"no default scenario for a design tracking {sorted(t)}; name one")
+
+
+def check_flight_hook(loaded: LoadedDesign, scenario: Scenario, *, quick: bool = False, seed: int = 0,
+                      duration_s: float | None = None):
+    """A :data:`helirobust.heli.analysis.TimeDomainHook` that flies each controller on the nonlinear model.
+
+    Every controller (the reduced ones of the reduction table, the baselines) flies the same scenario with the
+    same sensor noise (``numpy.random.default_rng(seed)`` for each flight: common random numbers), at the
+    flight computer's 100 Hz, from the design's trim, with saturation and servos
+    (:func:`simulate_nonlinear_design`).
+
+    Parameters
+    ----------
+    loaded : LoadedDesign
+        An airframe design (it gives the trim point and the airframe).
+    scenario : Scenario
+    quick : bool
+        Flights of ``CHECK_FLIGHT_S[True]`` (8 s) instead of ``CHECK_FLIGHT_S[False]`` (20 s).
+    seed : int
+    duration_s : float, optional
+        Length of each flight (s); default from ``quick``. Never longer than the scenario.
+    """
+    from .analysis import TimeDomainCheck
+
+    base = loop_from_design(loaded)
+    length = min(CHECK_FLIGHT_S[bool(quick)] if duration_s is None else float(duration_s), scenario.duration_s)
+
+    def hook(label: str, K) -> TimeDomainCheck:
+        loop = LoopModel(plant=base.plant, controller=K, trim_point=base.trim_point, airframe=base.airframe,
+                         name=f"{base.name} {label}")
+        run = simulate_nonlinear_design(loop, scenario, np.random.default_rng(seed), duration_s=length)
+        r = run.result
+        rms, peak = {}, {}
+        for ch in r.tracked:
+            e = r.references[ch] - r.outputs[ch]
+            rms[ch] = float(np.sqrt(np.mean(e ** 2))) if e.size else math.nan
+            peak[ch] = float(np.max(np.abs(e))) if e.size else math.nan
+        u = np.column_stack([r.controls[c] for c in r.controls.names]) if len(r.controls.names) else np.zeros((0, 0))
+        sat = np.column_stack([r.saturated[c] for c in r.saturated.names]) if len(r.saturated.names) else None
+        return TimeDomainCheck(scenario=scenario.name, kind="nonlinear", status=r.status.value, reason=r.reason,
+                               duration_s=float(r.t[-1] - r.t[0]) if r.t.size else 0.0, tracking_rms=rms,
+                               max_tracking_error=peak,
+                               peak_control=float(np.max(np.abs(u))) if u.size else math.nan,
+                               saturated_fraction=float(np.mean(np.any(sat, axis=1))) if sat is not None and sat.size
+                               else 0.0)
+
+    return hook
