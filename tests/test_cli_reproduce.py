@@ -167,6 +167,10 @@ def test_quick_reproduction_writes_a_complete_report(quick_run):
     for design, a in summary.get("analysis", {}).items():
         full = json.loads((out / a["file"]).read_text())
         assert full["robust_stability_margin_pct"] == pytest.approx(a["robust_stability_margin_pct"])
+        # every stable controller of the reduction table and every baseline was flown on the nonlinear model
+        flown = [r["nonlinear"] for r in full["reduction"] if r["closed_loop_stable"]]
+        flown += [b["nonlinear"] for b in full["baselines"]["comparison"]]
+        assert flown and all(f is not None and f["kind"] == "nonlinear" for f in flown), design
     assert_no_temporary_files(out)
 
 
