@@ -21,7 +21,7 @@ Robust Nonlinear Control 5, 1995): ``mu(M) <= beta`` whenever there are a D-scal
     M^H D M + j (G M - M^H G) - beta^2 D <= 0.
 
 ``D`` is a full Hermitian block on each repeated scalar (``d I`` on a full block), ``G`` a full Hermitian block on
-each repeated real scalar and zero elsewhere. Two solvers are used:
+each repeated real scalar and zero elsewhere. Three solvers are used:
 
 * SLICOT AB13MD (through slycot), which handles non-repeated real scalars and square full complex blocks only.
   A repeated real scalar ``delta I_k`` is passed as ``k`` independent real scalars and a repeated complex
@@ -34,7 +34,23 @@ each repeated real scalar and zero elsewhere. Two solvers are used:
   via quasi-Newton methods", Math. Programming 141, 2013). A small penalty on the scaled G keeps it finite: the
   exact real-mu bound would need ``G -> inf`` wherever an eigenvalue of ``M`` is not real, and a bounded G keeps
   the bound continuous in frequency (AB13MD behaves alike), so the bound at a refined crossing frequency matches
-  the exact destabilizing perturbation found there.
+  the exact destabilizing perturbation found there;
+* a closed form for a structure of one scalar block ``delta I_k`` (methods "dg" and "auto"). ``D`` and ``G``
+  are then full ``k x k`` matrices, so a similarity ``M -> T^-1 M T`` with ``(D, G) -> (T^H D T, T^H G T)``
+  maps certificates to certificates, and in the eigenbasis ``M = V diag(lambda_i) V^-1`` the scalings
+  ``D = V^-H V^-1``, ``G = V^-H diag(gamma_i) V^-1`` reduce the LMI to the scalar conditions
+  ``|lambda_i|^2 - 2 gamma_i Im(lambda_i) <= beta^2``. A complex block takes ``G = 0`` and ``beta = rho(M)``, which
+  is mu for it (Packard & Doyle 1993, Sec. 3). A real block can reach the largest ``|lambda_i|`` over the real
+  eigenvalues, its exact mu, only with ``gamma_i -> inf`` as ``Im(lambda_i) -> 0``; so ``beta^2`` is the level
+  ``s >= lb^2`` minimizing ``s + _G_PENALTY ||gamma||^2`` with ``gamma_i = max(0, |lambda_i|^2 - s) /
+  (2 |Im lambda_i|)``: the D-G iteration's own objective (``||Gh||_F = ||gamma||`` in the eigenbasis) with the
+  exact maximum, minimized in closed form. Both are instances of the losslessness of (D, G) scaling when
+  ``2 (m_r + m_c) + m_C <= 3`` (``m_r``, ``m_c``, ``m_C``: numbers of real scalar, complex scalar and full
+  blocks; Meinsma, Shrivastava & Fu, "A dual formulation of mixed mu and on the losslessness of (D, G)
+  scaling", IEEE TAC 42(7), 1997). It costs one ``k x k`` eigendecomposition per frequency instead of hundreds
+  of objective evaluations of the iteration; when the eigenvectors are too ill-conditioned (a nearly defective
+  ``M``) for the certificate to reach the target within ``1e-6``, the D-G iteration runs as well and the smaller
+  certified bound is kept.
 
 Whatever the solver, the bound reported is recomputed from its certificate ``(D, G)`` as
 ``beta = sqrt(lambda_max(M^H D M + j(GM - M^H G), D))``, so it is an upper bound of mu for the exact
@@ -53,7 +69,12 @@ block, since a phase can then be absorbed). With real and complex blocks togethe
 exactly real by a secant iteration on a common phase of the complex blocks (and, while a gap of more than 1 %
 to the upper bound remains, by a scan of that phase over the circle). The lower bound is ``1 / ||Delta||`` for
 the best candidate, with the residual ``sigma_min(I - M Delta)`` reported. The starting vectors come from the
-singular vectors of the D-scaled matrix of the upper bound and from the previous frequency.
+singular vectors of the D-scaled matrix of the upper bound and from the previous frequency. For one scalar block
+the eigenvalues of ``M`` give mu itself (``det(I - delta M) = 0`` iff ``1/delta`` is an eigenvalue): the
+largest ``|lambda|`` over the real eigenvalues (real block) or ``rho(M)`` (complex block), with
+``Delta = I / lambda``; no iteration is needed. Where the two bounds then meet, they are one number computed two
+ways, and a lower bound above the certified upper bound by rounding only (``1e-9`` relative) is reported equal
+to it.
 
 Frequency sweeps of real parameters
 -----------------------------------
@@ -70,6 +91,7 @@ perturbation of the dynamic system.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Literal, Mapping
 
 import control
@@ -152,6 +174,15 @@ class _Layout:
     def mixed(self) -> bool:
         """Both real and complex (scalar or full) blocks."""
         return self.has_real and any(s.block.kind != "real" for s in self.slots)
+
+    @cached_property
+    def scalar_plan(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """Index arrays of a structure of scalar blocks only (None with a full block): each slot's start, whether
+        it is real, and the slot of each padded index."""
+        if any(s.block.kind == "full" for s in self.slots):
+            return None
+        return (np.array([s.start for s in self.slots]), np.array([s.block.kind == "real" for s in self.slots]),
+                np.repeat(np.arange(len(self.slots)), [s.size for s in self.slots]))
 
 
 def _layout(structure: BlockStructure) -> _Layout:
@@ -395,16 +426,22 @@ class _DGProblem:
         (see the module notes on the continuity of the bound). Once ``lambda_max <= target2`` (the squared lower
         bound) the value 0 with a zero gradient ends the minimization.
         """
-        if np.max(np.abs(x)) > 200.0:
+        if not np.all(np.isfinite(x)) or np.max(np.abs(x)) > 200.0:
             return 1e30, np.zeros_like(x)  # outside any useful scaling: reject the line-search trial
         L, G = self.build(x)
-        Linv = np.linalg.inv(L)
-        LinvH = Linv.conj().T
-        Nm = L.conj().T @ Mp @ LinvH
-        Gh = Linv @ G @ LinvH
-        Gh = 0.5 * (Gh + Gh.conj().T)
-        H = Nm.conj().T @ Nm + 1j * (Gh @ Nm - Nm.conj().T @ Gh)
-        H = 0.5 * (H + H.conj().T)
+        # A trial point with extreme scalings (inside the box: exp(200)) can overflow the scaled matrix or make L
+        # numerically singular; it is rejected (below), so the overflow itself is expected and not reported.
+        with np.errstate(over="ignore", invalid="ignore"):
+            try:
+                Linv = np.linalg.inv(L)
+            except np.linalg.LinAlgError:
+                return 1e30, np.zeros_like(x)
+            LinvH = Linv.conj().T
+            Nm = L.conj().T @ Mp @ LinvH
+            Gh = Linv @ G @ LinvH
+            Gh = 0.5 * (Gh + Gh.conj().T)
+            H = Nm.conj().T @ Nm + 1j * (Gh @ Nm - Nm.conj().T @ Gh)
+            H = 0.5 * (H + H.conj().T)
         if not np.all(np.isfinite(H)):
             return 1e30, np.zeros_like(x)
         try:
@@ -413,32 +450,36 @@ class _DGProblem:
             return 1e30, np.zeros_like(x)
         if lam[-1] <= target2:
             return 0.0, np.zeros_like(x)  # the bound meets the target (lower bound, or zero): stop here
-        z = np.concatenate([[0.0], lam / temp])
-        zmax = z.max()
-        lse = zmax + np.log(np.sum(np.exp(z - zmax)))
-        pen = _G_PENALTY * float(np.real(np.vdot(Gh, Gh)))
-        f = temp * lse + pen
-        w = np.exp(z[1:] - lse)
-        Vp = LinvH @ V
-        U = Mp @ Vp
-        Uw = U * w
-        S = Uw @ U.conj().T - (Vp * (w * lam)) @ Vp.conj().T
-        T = 1j * (Uw @ Vp.conj().T - (Vp * w) @ U.conj().T) + 2.0 * _G_PENALTY * (LinvH @ Gh @ Linv)
-        # df = Re tr(X dL) + tr(T dG)
-        X = 2.0 * (L.conj().T @ S) - 4.0 * _G_PENALTY * (Gh @ Gh @ Linv)
-        W = X.T  # W[i, j] = X[j, i]: coefficient of dL[i, j]
-        gd = np.real(W[self.d_diag, self.d_diag]) * np.real(L[self.d_diag, self.d_diag])
-        gl = np.zeros(self.sizes[1])
-        if len(self.d_low):
-            wij = W[self.d_low[:, 0], self.d_low[:, 1]]
-            gl[0::2], gl[1::2] = wij.real, -wij.imag
-        gf = np.array([np.real(np.trace(W[np.ix_(idx, idx)])) * np.real(L[idx[0], idx[0]]) for idx in self.full])
-        gg = np.real(T[self.g_diag, self.g_diag]) if len(self.g_diag) else np.zeros(0)
-        ggl = np.zeros(self.sizes[4])
-        if len(self.g_low):
-            tij = T[self.g_low[:, 0], self.g_low[:, 1]]
-            ggl[0::2], ggl[1::2] = 2.0 * tij.real, 2.0 * tij.imag
-        return f, np.concatenate([gd, gl, gf, gg, ggl])
+        with np.errstate(over="ignore", invalid="ignore"):
+            z = np.concatenate([[0.0], lam / temp])
+            zmax = z.max()
+            lse = zmax + np.log(np.sum(np.exp(z - zmax)))
+            pen = _G_PENALTY * float(np.real(np.vdot(Gh, Gh)))
+            f = temp * lse + pen
+            w = np.exp(z[1:] - lse)
+            Vp = LinvH @ V
+            U = Mp @ Vp
+            Uw = U * w
+            S = Uw @ U.conj().T - (Vp * (w * lam)) @ Vp.conj().T
+            T = 1j * (Uw @ Vp.conj().T - (Vp * w) @ U.conj().T) + 2.0 * _G_PENALTY * (LinvH @ Gh @ Linv)
+            # df = Re tr(X dL) + tr(T dG)
+            X = 2.0 * (L.conj().T @ S) - 4.0 * _G_PENALTY * (Gh @ Gh @ Linv)
+            W = X.T  # W[i, j] = X[j, i]: coefficient of dL[i, j]
+            gd = np.real(W[self.d_diag, self.d_diag]) * np.real(L[self.d_diag, self.d_diag])
+            gl = np.zeros(self.sizes[1])
+            if len(self.d_low):
+                wij = W[self.d_low[:, 0], self.d_low[:, 1]]
+                gl[0::2], gl[1::2] = wij.real, -wij.imag
+            gf = np.array([np.real(np.trace(W[np.ix_(idx, idx)])) * np.real(L[idx[0], idx[0]]) for idx in self.full])
+            gg = np.real(T[self.g_diag, self.g_diag]) if len(self.g_diag) else np.zeros(0)
+            ggl = np.zeros(self.sizes[4])
+            if len(self.g_low):
+                tij = T[self.g_low[:, 0], self.g_low[:, 1]]
+                ggl[0::2], ggl[1::2] = 2.0 * tij.real, 2.0 * tij.imag
+            grad = np.concatenate([gd, gl, gf, gg, ggl])
+        if not (np.isfinite(f) and np.all(np.isfinite(grad))):
+            return 1e30, np.zeros_like(x)
+        return f, grad
 
     def certificate(self, Mp, x) -> float:
         L, G = self.build(x)
@@ -518,15 +559,32 @@ def _vnorm(x) -> float:
     return float(np.sqrt(np.vdot(x, x).real))
 
 
-def _align(a, y, lay: _Layout, qreal: dict[int, float], phase: complex = 1.0):
+def _align(a, y, lay: _Layout, qreal: np.ndarray, phase: complex = 1.0):
     """Block-diagonal Q aligned with the right vector ``a`` and left vector ``y``.
 
     Maximizes ``Re(phase * y^H Q a)`` block by block, i.e. the first-order increase of ``Re(lambda)`` for the
     eigenvalue ``lambda = |lambda| phase`` of ``Q M`` (``y^H b > 0``): a rank-one unitary block for full blocks,
-    a phase for complex scalars, a saturated gradient step in [-1, 1] for real scalars.
+    a phase for complex scalars, a saturated gradient step in [-1, 1] for real scalars. ``qreal`` holds the
+    current value of each slot's real scalar (updated in place). Without full blocks the blocks are aligned all
+    at once (the same formulas on per-slot sums).
     """
-    Q = np.zeros((lay.n, lay.n), dtype=complex)
     cph = np.conj(phase)
+    plan = lay.scalar_plan
+    if plan is not None:
+        starts, is_real, slot_of = plan
+        cay = np.add.reduceat(a.conj() * y, starts)  # vdot(a_k, y_k) per slot
+        cc = cph * cay
+        acc = np.abs(cc)
+        qc = np.where(acc > 0, cc / np.where(acc > 0, acc, 1.0), 1.0)
+        if is_real.any():
+            den = np.sqrt(np.add.reduceat((a.conj() * a).real, starts) * np.add.reduceat((y.conj() * y).real, starts))
+            cr = (phase * np.conj(cay)).real  # Re(phase * vdot(y_k, a_k))
+            step = np.where(den > 0, cr / np.where(den > 0, den, 1.0), 0.0)
+            qr = np.clip(qreal + step, -1.0, 1.0)
+            qreal[is_real] = qr[is_real]
+            qc = np.where(is_real, qr, qc)
+        return np.diag(qc[slot_of])
+    Q = np.zeros((lay.n, lay.n), dtype=complex)
     for k, s in enumerate(lay.slots):
         ab, yb = a[s.sl], y[s.sl]
         if s.block.kind == "full":
@@ -544,7 +602,7 @@ def _align(a, y, lay: _Layout, qreal: dict[int, float], phase: complex = 1.0):
             na, ny = _vnorm(ab), _vnorm(yb)
             c = (phase * np.vdot(yb, ab)).real
             step = c / (na * ny) if na > 0 and ny > 0 else 0.0
-            q = min(1.0, max(-1.0, qreal.get(k, 0.0) + step))
+            q = min(1.0, max(-1.0, qreal[k] + step))
             qreal[k] = q
             Q[d, d] = q
     return Q
@@ -668,7 +726,7 @@ def _power_iteration(Mp, lay, b, w, target=np.inf, maxiter=50, tol=1e-7, track_p
     """Mixed-mu power iteration (Young & Doyle 1997 shape); returns the best (lb, Delta_p) seen, the final
     vectors (b, w) and the final aligned Q."""
     MH = Mp.conj().T
-    qreal: dict[int, float] = {}
+    qreal = np.zeros(len(lay.slots))
     best = (0.0, None)
     Qold = None
     Q = np.eye(lay.n, dtype=complex)
@@ -756,13 +814,21 @@ def _lower_bound(Mp, lay, L, starts, rng, n_random, upper=np.inf):
         return best[0], best[1], None, best[3]
     # For mixed structures the first start also runs without eigenvalue-phase tracking (a different basin).
     plan = [(init[0], True)] + ([(init[0], False)] if lay.mixed else []) + [(v, True) for v in init[1:]]
+    done = []  # (b0, w0, track, run): the iteration is deterministic, so a repeated start reuses its run
     for (b0, w0), track in plan:
         if first_q is not None and max(c[0] for c in cands) >= target:
             break  # the lower bound meets the upper bound: mu is known
-        lb, Dp, b, w, Q = _power_iteration(Mp, lay, b0, w0, target, track_phase=track)
+        # (with D = I, as for method "dg", the D-scaled and the plain singular vectors are the same start)
+        run = next((r for bb, ww, tt, r in done if tt == track and np.array_equal(bb, b0) and np.array_equal(ww, w0)),
+                   None)
+        if run is None:
+            lb, Dp, b, w, Q = _power_iteration(Mp, lay, b0, w0, target, track_phase=track)
+            run = (lb, Dp, b, w, Q, float(np.max(np.abs(np.linalg.eigvals(Q @ Mp)))))
+            done.append((b0, w0, track, run))
+        lb, Dp, b, w, Q, rho = run
         first_q = Q if first_q is None else first_q
         cands.append((lb, Dp, (b, w), Q))
-        runs.append((float(np.max(np.abs(np.linalg.eigvals(Q @ Mp)))), Q, (b, w)))
+        runs.append((rho, Q, (b, w)))
     if lay.mixed and max(c[0] for c in cands) < upper * (1 - 1e-2):
         # Mixed structure, gap above 1 %: search the common phase of the complex blocks globally.
         for _, Q, vecs in sorted(runs, key=lambda r: -r[0])[:2]:
@@ -799,11 +865,14 @@ def _penalized_level(a: np.ndarray, b: np.ndarray, s_min: float) -> float:
     """``argmin_{s >= s_min} s + _G_PENALTY * sum_i gamma_i(s)^2`` with ``gamma_i(s) = max(0, a_i - s) / (2|b_i|)``.
 
     The level ``s = beta^2`` of the closed-form D-G certificate of one real scalar block (see
-    :func:`_scalar_block_bounds`): ``a_i = |lambda_i|^2`` and ``b_i = Im(lambda_i) != 0``. The objective is convex
+    :func:`_scalar_block_bounds`): ``a_i = |lambda_i|^2`` and ``b_i = Im(lambda_i)``; a term with ``b_i = 0``
+    cannot be lowered by G and raises ``s_min`` to ``a_i`` instead. The objective is convex
     and piecewise quadratic in ``s``; its derivative ``1 - sum_{a_i > s} w_i (a_i - s)`` (``w_i = _G_PENALTY /
     (2 b_i^2)``) is increasing, so the minimizer is the root on the piece where it changes sign.
     """
-    keep = a > s_min
+    if np.any(b == 0):  # an exactly real eigenvalue (not counted in the lower bound: rounding level) bounds s below
+        s_min = max(s_min, float(np.max(a[b == 0])))
+    keep = (a > s_min) & (b != 0)
     if not np.any(keep):
         return s_min
     a, w = a[keep], _G_PENALTY / (2.0 * b[keep] ** 2)
@@ -837,7 +906,9 @@ def _scalar_block_bounds(Ms: np.ndarray, lay: _Layout) -> tuple[_PointResult, bo
     """
     n = lay.n
     try:
-        lam, V = np.linalg.eig(Ms)
+        # A real M (omega = 0, infinity) in real arithmetic: its real eigenvalues come out exactly real
+        lam, V = np.linalg.eig(Ms.real if not np.any(Ms.imag) else Ms)
+        lam, V = lam.astype(complex), V.astype(complex)
         W = np.linalg.inv(V)
     except np.linalg.LinAlgError:
         return None
@@ -845,12 +916,13 @@ def _scalar_block_bounds(Ms: np.ndarray, lay: _Layout) -> tuple[_PointResult, bo
         return None
     mag = np.abs(lam)
     real = lay.has_real
+    # eigenvalues at rounding level (sigma_max = 1) are zero: their "perturbation" I / lambda means nothing
+    ok = mag > 16 * n * np.finfo(float).eps
     if real:
-        ok = (np.abs(lam.imag) <= _REAL_EIG_RTOL * mag) & (mag > 0)
+        ok &= np.abs(lam.imag) <= _REAL_EIG_RTOL * mag
         cand = np.where(ok, np.abs(lam.real), 0.0)
     else:
-        ok = mag > 0
-        cand = mag
+        cand = np.where(ok, mag, 0.0)
     i = int(np.argmax(cand))
     lb = float(cand[i])
     Dp = None
@@ -1103,6 +1175,8 @@ def mu_bounds(M_freq, structure: BlockStructure, *, omega=None, method: UpperMet
         scalar); "dg" our D-G iteration on the exact structure; "auto" AB13MD, refined by the D-G iteration
         started from AB13MD's scalings when the structure has repeated scalars or non-square full blocks
         (with a repeated real scalar, the D-G iteration alone: AB13MD may not return on such structures).
+        With "dg" and "auto", a structure of one scalar block takes the closed-form D-G scalings of its
+        eigenbasis instead of the iteration (module docstring).
     rng : numpy.random.Generator, optional
         Source of extra random starting vectors for the lower-bound power iteration; without it only the
         deterministic starts are used.
