@@ -617,3 +617,16 @@ def test_with_values_revalidates():
     with pytest.raises(ConfigError) as exc:
         cfg.with_values({"weights.Q.w0": 1.0})
     assert exc.value.field == "weights.Q"
+
+
+def test_decoupled_copies_of_the_hover_plant_keep_gamma_opt(hover):
+    """Two decoupled copies of the hover plant: the optimum of a block-diagonal problem is its blocks' (theory:
+    the closed-loop norm is the largest block's). The copies' exact Y Riccati solution is zero, which rounding
+    makes +-2e-8 in the large Hamiltonian of the 1e-3 noise weights: the sign test must allow for it."""
+    from helirobust.bench import plant_copies
+    from helirobust.robust.hinf import hinfsyn
+
+    P = hover.generalized_plant
+    g1 = hinfsyn(P).gamma_opt
+    g2 = hinfsyn(plant_copies(P, 2)).gamma_opt
+    assert g2 == pytest.approx(g1, rel=2e-4)  # both within rtol = 1e-4 of the same optimum

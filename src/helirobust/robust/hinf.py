@@ -539,8 +539,11 @@ def _care(A, B, Q, R, S):
     symmetric to rounding, ``A - B R^-1 (B'X + S')`` is stable and the residual is small; otherwise gamma is
     declared infeasible.
 
-    Returns ``(X, gap)`` with ``gap`` the smallest ``|Re lambda|`` of the Hamiltonian: the distance of its
-    spectrum from the imaginary axis, which the gamma search uses as one of its indicators.
+    Returns ``(X, gap, acc)``: ``gap`` is the smallest ``|Re lambda|`` of the Hamiltonian (the distance of its
+    spectrum from the imaginary axis, one of the gamma search's indicators) and ``acc`` an estimate of the
+    rounding error of ``X``, ``10 (2n) eps ||H||_1 max(1, ||X||_1) / rcond(U11)`` (the Schur vectors are exact
+    for a Hamiltonian perturbed by ``O(eps ||H||)``, and ``X = U21 U11^-1`` amplifies that by the conditioning
+    of ``U11``): a zero solution comes out as ``+-acc``, so sign decisions on ``X`` use it as their tolerance.
     """
     n = A.shape[0]
     lapack = scipy.linalg.lapack
@@ -557,6 +560,7 @@ def _care(A, B, Q, R, S):
     H[n:, n:] = -Ar.T
     if not math.isfinite(float(H.sum())):
         raise _Infeasible("Hamiltonian is not finite")
+    h1 = _norm1(H)
     _, sdim, wr, _, U, _, info = lapack.dgees(_lhp_select, H, sort_t=1, overwrite_a=1)
     if info != 0 and info != 2 * n + 2:  # 2n + 2: reordering lost precision; the checks below still decide
         raise _Infeasible(f"the real Schur form of the Hamiltonian failed (dgees info={info})")
@@ -583,7 +587,8 @@ def _care(A, B, Q, R, S):
     scale = max(1.0, nx * _norm1(A), _norm1(Q), nx * nx * _norm1(B @ RiBt))
     if _norm1(res) > 1e-8 * scale:
         raise _Infeasible("Riccati residual too large")
-    return X, float(np.min(np.abs(wr)))
+    acc = 20.0 * n * np.finfo(float).eps * h1 * nx / rcond
+    return X, float(np.min(np.abs(wr))), acc
 
 
 def _norm1(M: np.ndarray) -> float:
@@ -685,14 +690,14 @@ def _riccati_pair(N: _Normalized, gamma: float) -> _Riccati:
     R[:N.m1, :N.m1] -= g2 * np.eye(N.m1)
     Rt = N.DDt.copy()
     Rt[:N.p1, :N.p1] -= g2 * np.eye(N.p1)
-    X, gap_x = _care(N.A, N.Bn, N.Qx, R, N.Sx)
+    X, gap_x, acc_x = _care(N.A, N.Bn, N.Qx, R, N.Sx)
     ex = np.linalg.eigvalsh(X)
-    tolx = 1e-9 * max(1.0, -ex[0], ex[-1])  # 1e-9 max(1, ||X||_2)
+    tolx = max(1e-9 * max(1.0, -ex[0], ex[-1]), acc_x)  # 1e-9 max(1, ||X||_2), or the rounding of X
     if ex[0] < -tolx:
         raise _Infeasible("X is not positive semidefinite")
-    Y, gap_y = _care(N.A.T, N.Cn.T, N.Qy, Rt, N.Sy_)
+    Y, gap_y, acc_y = _care(N.A.T, N.Cn.T, N.Qy, Rt, N.Sy_)
     ey = np.linalg.eigvalsh(Y)
-    toly = 1e-9 * max(1.0, -ey[0], ey[-1])
+    toly = max(1e-9 * max(1.0, -ey[0], ey[-1]), acc_y)
     if ey[0] < -toly:
         raise _Infeasible("Y is not positive semidefinite")
     rho = float(np.max(np.abs(np.linalg.eigvals(X @ Y))))
