@@ -136,23 +136,6 @@ def test_peak_memory_sees_an_allocation():
     assert 16.0 <= mb < 20.0
 
 
-def test_closed_loop_batch_matches_evaluate():
-    # second method: UncertainSystem.evaluate one sample at a time
-    G = named_ss([[-1.0, 2.0], [0.0, -3.0]], [[0.0], [1.0]], [[1.0, 0.0]], [[0.5]], 0.0, inputs=["u"], outputs=["y"])
-    k = UReal("k", 2.0, percent=30)
-    a = UReal("a", 1.0, range=(0.5, 2.0))  # asymmetric: its LFT has M11 != 0
-    sysu = (k * G).feedback(a)  # two real elements, one inside a feedback loop (D11 != 0)
-    deltas = np.array([[-1.0, 0.3], [0.0, 0.0], [0.7, -0.9], [1.0, 1.0]])
-    names = list(sysu.structure.names)
-    A, B, C, D = bench.closed_loop_batch(sysu, deltas[:, [("k", "a").index(n) for n in names]])
-    for i, d in enumerate(deltas):
-        ref = sysu.evaluate({"k": d[0], "a": d[1]})
-        for got, want in zip((A[i], B[i], C[i], D[i]), (ref.A, ref.B, ref.C, ref.D)):
-            np.testing.assert_allclose(got, np.asarray(want), rtol=1e-12, atol=1e-12)
-    with pytest.raises(InputError, match="shape"):
-        bench.closed_loop_batch(sysu, np.zeros((3, 5)))
-
-
 def test_plant_copies_keep_gamma():
     # Skogestad & Postlethwaite Example 2.11 (peers.md: gamma about 1.37); k block-diagonal copies have the
     # same optimal gamma (the norm of a block-diagonal closed loop is its largest block's)

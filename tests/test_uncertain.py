@@ -474,3 +474,37 @@ def test_fit_affine_and_model_mismatch_against_closed_forms():
     assert fit.rel_errors[-1] == pytest.approx(mm.rel_matrix_error, rel=1e-10)  # two routes agree
     with pytest.raises(InputError, match="two distinct"):
         fit_affine([0.5, 0.5], [model(0.5), model(0.5)])
+
+
+def test_evaluate_batch_matches_evaluate_one_at_a_time():
+    from helirobust.robust.plant import named_ss
+
+    # second method: UncertainSystem.evaluate one sample at a time
+    G = named_ss([[-1.0, 2.0], [0.0, -3.0]], [[0.0], [1.0]], [[1.0, 0.0]], [[0.5]], 0.0, inputs=["u"], outputs=["y"])
+    k = UReal("k", 2.0, percent=30)
+    a = UReal("a", 1.0, range=(0.5, 2.0))  # asymmetric: its LFT has M11 != 0
+    sysu = (k * G).feedback(a)  # two real elements, one inside a feedback loop (D11 != 0)
+    deltas = np.array([[-1.0, 0.3], [0.0, 0.0], [0.7, -0.9], [1.0, 1.0]])
+    names = list(sysu.structure.names)
+    A, B, C, D = sysu.evaluate_batch(deltas[:, [("k", "a").index(n) for n in names]])
+    for i, d in enumerate(deltas):
+        ref = sysu.evaluate({"k": d[0], "a": d[1]})
+        for got, want in zip((A[i], B[i], C[i], D[i]), (ref.A, ref.B, ref.C, ref.D)):
+            np.testing.assert_allclose(got, np.asarray(want), rtol=1e-12, atol=1e-12)
+    with pytest.raises(InputError, match="shape"):
+        sysu.evaluate_batch(np.zeros((3, 5)))
+    with pytest.raises(InputError, match="finite"):
+        sysu.evaluate_batch(np.full((2, 2), np.nan))
+
+
+def test_evaluate_batch_names_an_ill_posed_sample_and_refuses_complex_blocks():
+    # Fu([[1, 1], [1, 0]], delta) = delta / (1 - delta): singular at delta = 1 (closed form)
+    M = control.ss([], [], [], np.array([[1.0, 1.0], [1.0, 0.0]]))
+    U = UncertainSystem(M, BlockStructure((Block.real("a"),)), (UReal("a", 0.0, plusminus=1.0),))
+    D = U.evaluate_batch(np.array([0.5, -0.5]))[3]
+    np.testing.assert_allclose(D[:, 0, 0], [0.5 / (1 - 0.5), -0.5 / (1 + 0.5)])
+    with pytest.raises(WellPosednessError, match="sample 1"):
+        U.evaluate_batch(np.array([0.5, 1.0]))
+    Uc = UncertainSystem(M, BlockStructure((Block.complex("c"),)), (UComplex("c", 0.0, radius=1.0),))
+    with pytest.raises(UnsupportedError, match="real"):
+        Uc.evaluate_batch(np.zeros((1, 1)))

@@ -522,56 +522,9 @@ def build_hover_problem() -> HoverProblem:
 
 
 def closed_loop_batch(system: UncertainSystem, deltas: np.ndarray) -> tuple[np.ndarray, ...]:
-    """Stacked ``(A, B, C, D)`` of ``Fu(M, Delta_i)`` for many real ``Delta_i``, vectorized over the samples.
-
-    With ``M = [[A, B1, B2], [C1, D11, D12], [C2, D21, D22]]`` (Delta channels first) and
-    ``Q_i = Delta_i (I - D11 Delta_i)^-1``: ``A_i = A + B1 Q_i C1``, ``B_i = B2 + B1 Q_i D12``,
-    ``C_i = C2 + D21 Q_i C1``, ``D_i = D22 + D21 Q_i D12`` (the upper LFT, Zhou, Doyle & Glover, *Robust and
-    Optimal Control*, 1996, Sec. 10.1; the convention of docs/architecture.md). It is the batched form of
-    :meth:`helirobust.robust.uncertain.UncertainSystem.evaluate`, which the tests compare it with.
-
-    Parameters
-    ----------
-    system : UncertainSystem
-        Real scalar blocks only.
-    deltas : array_like, shape (N, n_blocks)
-        Normalized value of each block per sample (a 1-D array for a single block).
-
-    Returns
-    -------
-    A, B, C, D : numpy.ndarray
-        Shapes ``(N, n, n)``, ``(N, n, m)``, ``(N, p, n)``, ``(N, p, m)``.
-
-    Raises
-    ------
-    InputError
-        A block that is not a real scalar, or deltas of the wrong shape.
-    """
-    S = system.structure
-    for b in S.blocks:
-        if b.kind != "real":
-            raise InputError("system", f"block {b.name!r} is {b.kind}; the batched evaluation takes real scalars")
-    d = np.asarray(deltas, dtype=float)
-    if d.ndim == 1:
-        d = d[:, None]
-    if d.ndim != 2 or d.shape[1] != len(S.blocks):
-        raise InputError("deltas", f"must have shape (N, {len(S.blocks)}), got {np.shape(deltas)}")
-    if not np.all(np.isfinite(d)):
-        raise InputError("deltas", "must be finite")
-    M = system.M
-    r = S.rows
-    A, B, C, D = (np.asarray(getattr(M, k), dtype=float) for k in "ABCD")
-    B1, B2, C1, C2 = B[:, :r], B[:, r:], C[:r], C[r:]
-    D11, D12, D21, D22 = D[:r, :r], D[:r, r:], D[r:, :r], D[r:, r:]
-    diag = np.repeat(d, [b.repeat for b in S.blocks], axis=1)  # (N, r): delta of each Delta channel
-    if np.any(D11):
-        Dl = diag[:, :, None] * np.eye(r)[None]
-        Q = np.linalg.solve(np.swapaxes(np.eye(r)[None] - D11[None] @ Dl, 1, 2), np.swapaxes(Dl, 1, 2))
-        Q = np.swapaxes(Q, 1, 2)  # Dl (I - D11 Dl)^-1
-        QC1, QD12 = Q @ C1, Q @ D12
-    else:
-        QC1, QD12 = diag[:, :, None] * C1[None], diag[:, :, None] * D12[None]
-    return A[None] + B1 @ QC1, B2[None] + B1 @ QD12, C2[None] + D21 @ QC1, D22[None] + D21 @ QD12
+    """Stacked ``(A, B, C, D)`` of ``Fu(M, Delta_i)`` for many real ``Delta_i``
+    (:meth:`helirobust.robust.uncertain.UncertainSystem.evaluate_batch`)."""
+    return system.evaluate_batch(deltas)
 
 
 def plant_copies(P: GeneralizedPlant, k: int) -> GeneralizedPlant:

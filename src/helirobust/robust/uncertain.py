@@ -35,7 +35,7 @@ from typing import Any, ClassVar, Mapping, Sequence, Union
 import control
 import numpy as np
 
-from helirobust.errors import InputError, UnsupportedError, WeightError
+from helirobust.errors import InputError, UnsupportedError, WeightError, WellPosednessError
 from helirobust.robust.lft import (
     DEFAULT_COND_LIMIT,
     _from_raw,
@@ -816,6 +816,70 @@ class UncertainSystem(_Arithmetic):
         """
         self._check_keys(deltas, require_all=True)
         return self.substitute(deltas, cond_limit=cond_limit, name=name).nominal()
+
+    def evaluate_batch(self, deltas, *, cond_limit: float = DEFAULT_COND_LIMIT) -> tuple[np.ndarray, ...]:
+        """Stacked ``(A, B, C, D)`` of the certain model at many normalized values of real scalar elements.
+
+        The batched form of :meth:`evaluate`, vectorized over the samples (a Monte Carlo of ten thousand
+        models in tens of milliseconds). With ``M = [[A, B1, B2], [C1, D11, D12], [C2, D21, D22]]`` (Delta
+        channels first) and ``Q_i = Delta_i (I - D11 Delta_i)^-1``: ``A_i = A + B1 Q_i C1``,
+        ``B_i = B2 + B1 Q_i D12``, ``C_i = C2 + D21 Q_i C1``, ``D_i = D22 + D21 Q_i D12`` (the upper LFT, Zhou,
+        Doyle & Glover, *Robust and Optimal Control*, 1996, Sec. 10.1; docs/architecture.md).
+
+        Parameters
+        ----------
+        deltas : array_like, shape (N, n_blocks)
+            Normalized value of each block (in the order of :attr:`structure`) per sample; a 1-D array for a
+            single block.
+        cond_limit : float
+            Largest condition number of ``I - D11 Delta_i`` accepted (as in :meth:`evaluate`).
+
+        Returns
+        -------
+        A, B, C, D : numpy.ndarray
+            Shapes ``(N, n, n)``, ``(N, n, m)``, ``(N, p, n)``, ``(N, p, m)``.
+
+        Raises
+        ------
+        UnsupportedError
+            A block that is not a real scalar.
+        InputError
+            Deltas of the wrong shape or not finite.
+        WellPosednessError
+            ``I - D11 Delta_i`` is singular (to ``cond_limit``) for some sample (the first is named).
+        """
+        S = self.structure
+        for b in S.blocks:
+            if b.kind != "real":
+                raise UnsupportedError("deltas", f"block {b.name!r} is {b.kind}; the batched evaluation takes real "
+                                                 "scalars only (use evaluate for the others)")
+        d = np.asarray(deltas, dtype=float)
+        if d.ndim == 1:
+            d = d[:, None]
+        if d.ndim != 2 or d.shape[1] != len(S.blocks):
+            raise InputError("deltas", f"must have shape (N, {len(S.blocks)}), got {np.shape(deltas)}")
+        if not np.all(np.isfinite(d)):
+            raise InputError("deltas", "must be finite")
+        r = S.rows
+        A, B, C, D = (np.asarray(getattr(self.M, k), dtype=float) for k in "ABCD")
+        B1, B2, C1, C2 = B[:, :r], B[:, r:], C[:r], C[r:]
+        D11, D12, D21, D22 = D[:r, :r], D[:r, r:], D[r:, :r], D[r:, r:]
+        diag = np.repeat(d, [b.repeat for b in S.blocks], axis=1)  # (N, r): delta of each Delta channel
+        if np.any(D11):
+            Dl = diag[:, :, None] * np.eye(r)[None]
+            W = np.eye(r)[None] - D11[None] @ Dl
+            cond = np.linalg.cond(W)
+            bad = np.flatnonzero(~(cond <= cond_limit))
+            if bad.size:
+                i = int(bad[0])
+                raise WellPosednessError(f"I - D11 Delta is singular at sample {i} (deltas {d[i].tolist()}, "
+                                         f"condition number {cond[i]:.3g} > {cond_limit:g}): the interconnection "
+                                         "is not well posed there; shrink the uncertainty range")
+            Q = np.swapaxes(np.linalg.solve(np.swapaxes(W, 1, 2), np.swapaxes(Dl, 1, 2)), 1, 2)  # Dl W^-1
+            QC1, QD12 = Q @ C1, Q @ D12
+        else:
+            QC1, QD12 = diag[:, :, None] * C1[None], diag[:, :, None] * D12[None]
+        return A[None] + B1 @ QC1, B2[None] + B1 @ QD12, C2[None] + D21 @ QC1, D22[None] + D21 @ QD12
 
     def sample_deltas(self, n: int, rng: np.random.Generator, *,
                       pole_range: tuple[float, float] = DEFAULT_POLE_RANGE) -> list[dict[str, Any]]:
