@@ -68,9 +68,25 @@ def failing_prepare(design, context):
     return so.prepare(design, context)
 
 
-def _like_toy(name, evaluate, prepare=so.prepare):
+def prepare_from_file(design, context):
+    """The second-order design with its bandwidth (rad/s) read from the text file ``options.design_file``."""
+    bandwidth = float(Path(context.options["design_file"]).read_text(encoding="utf-8").strip())
+    return so.prepare({"bandwidth": bandwidth, **design}, context)
+
+
+def design_file_input(campaign):
+    """The evaluator's input file: the design file named in the options."""
+    return {"design file (options.design_file)": campaign.options["design_file"]}
+
+
+def record_prepare(design, context):
+    """Return the PrepareContext itself, so a test can see what prepare was given."""
+    return context
+
+
+def _like_toy(name, evaluate, prepare=so.prepare, **kw):
     return Evaluator(name=name, evaluate=evaluate, prepare=prepare, scenarios=so.SCENARIOS, metrics=so.METRICS,
-                     design_parameters=("bandwidth", "damping_ratio"), parameters=tuple(so.DEFAULT_PARAMETERS))
+                     design_parameters=("bandwidth", "damping_ratio"), parameters=tuple(so.DEFAULT_PARAMETERS), **kw)
 
 
 CRASH_ONCE = _like_toy("crash_once", crash_once)
@@ -80,6 +96,8 @@ NUMERICAL_FAILURE = _like_toy("numerical_failure", numerical_failure)
 NOT_A_MAPPING = _like_toy("not_a_mapping", not_a_mapping)
 WITHOUT_OVERSHOOT = _like_toy("without_overshoot", without_overshoot)
 FAILING_PREPARE = _like_toy("failing_prepare", so.evaluate, prepare=failing_prepare)
+FROM_FILE = _like_toy("from_file", so.evaluate, prepare=prepare_from_file, input_files=design_file_input)
+RECORD_PREPARE = _like_toy("record_prepare", so.evaluate, prepare=record_prepare)
 
 
 # ----------------------------------------------------------------------------------------------------------

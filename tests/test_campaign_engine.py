@@ -14,7 +14,7 @@ import pytest
 
 from campaign_helpers import assert_tables_equal, campaign, write_campaign
 from helirobust.campaign import (CampaignOutputError, EvaluatorError, ExecutionError, load_campaign, load_results,
-                                 run_campaign)
+                                 report_dict, run_campaign, summarize)
 from helirobust.campaign.execute import auto_chunk_size, plan_chunks
 from helirobust.campaign.second_order import SECOND_ORDER
 from helirobust.campaign.store import CHUNK_DIR, MANIFEST, chunk_path
@@ -315,3 +315,226 @@ def test_chunk_file_paths_are_stable(tmp_path):
     spec = load_campaign(write_campaign(tmp_path / "p.toml", campaign()))
     chunk = plan_chunks(spec, 5)[1]
     assert chunk_path(tmp_path, chunk) == tmp_path / "chunks" / "d00000-s000000005.parquet"
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Input files in the fingerprint: resume refuses a folder whose inputs changed
+# ----------------------------------------------------------------------------------------------------------
+
+def _folder_state(out: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(out)): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()}
+
+
+def test_resume_refuses_an_edited_input_file_and_leaves_the_folder_alone(tmp_path):
+    """The design file an evaluator reads is part of the fingerprint: edited between a run and its resume,
+    the resume stops with a ConfigError naming the file, and writes or deletes nothing."""
+    design = tmp_path / "bandwidth.txt"
+    design.write_text("2.0\n", encoding="utf-8")
+    data = campaign(campaign={"evaluator": "campaign_helpers:FROM_FILE"},
+                    options={"gust_std": 0.5, "design_file": str(design)})
+    path = write_campaign(tmp_path / "f.toml", data)
+    out = tmp_path / "f"
+    run_campaign(path, out, workers=1)
+    manifest = json.loads((out / MANIFEST).read_text())
+    assert [e["label"] for e in manifest["inputs"]] == ["design file (options.design_file)"]
+    assert manifest["inputs"][0]["path"] == str(design.resolve())
+    assert manifest["fingerprint"] != manifest["campaign_fingerprint"]  # the file's content is in it
+    (out / CHUNK_DIR / "d00000-s000000010.parquet").unlink()            # as if the run had been interrupted
+    (out / CHUNK_DIR / ".d00000-s000000010.parquet.x.tmp").write_bytes(b"half")  # a killed write
+    before = _folder_state(out)
+    design.write_text("3.0\n", encoding="utf-8")
+    with pytest.raises(ConfigError) as exc:
+        run_campaign(path, out, resume=True, workers=1)
+    message = str(exc.value)
+    assert "design file (options.design_file)" in message and str(design.resolve()) in message
+    assert "changed since the run started" in message and "new output folder" in message
+    assert _folder_state(out) == before                                  # not even the temporary file went
+    # the file does change the rows (so mixing them would have been wrong): bandwidth 3 against 2 rad/s
+    _, fresh = _run(tmp_path, "fresh", data, workers=1)
+    new_rise = load_results(fresh).table.column("metric.rise_time_s[x]").to_pylist()
+    old_rise = load_results(out, partial=True).table.column("metric.rise_time_s[x]").to_pylist()
+    assert new_rise[0] < old_rise[0]                                     # the faster design rises sooner
+    # the same content again (a new modification time): the resume goes on and completes the old rows
+    design.write_text("2.0\n", encoding="utf-8")
+    os.utime(design, (time.time() + 60, time.time() + 60))
+    run = run_campaign(path, out, resume=True, workers=1)
+    assert (run.chunks_skipped, run.chunks_computed) == (4, 1)
+    _, ref = _run(tmp_path, "ref", data, workers=1)
+    assert_tables_equal(load_results(out).table, load_results(ref).table)
+
+
+def test_resume_names_the_changed_campaign_entries(tmp_path):
+    _, out = _run(tmp_path, "c", campaign(), workers=1)
+    changed = write_campaign(tmp_path / "c2.toml", campaign(
+        campaign={"seed": 12}, options={"gust_std": 0.7},
+        parameters={"mass": {"distribution": "uniform", "nominal": 1.0, "percent": 20.0, "unit": "kg"}}))
+    with pytest.raises(ConfigError, match=r"not the campaign the folder was started with \(options\.gust_std, "
+                                          r"parameters\.mass, seed changed\)"):
+        run_campaign(changed, out, resume=True)
+
+
+def test_old_folder_without_recorded_inputs_is_not_resumed_blindly(tmp_path):
+    """A folder whose manifest predates the input files cannot tell whether they changed: refused, with
+    that reason; its results still load."""
+    design = tmp_path / "bandwidth.txt"
+    design.write_text("2.0\n", encoding="utf-8")
+    data = campaign(campaign={"evaluator": "campaign_helpers:FROM_FILE"},
+                    options={"gust_std": 0.5, "design_file": str(design)})
+    path = write_campaign(tmp_path / "o.toml", data)
+    out = tmp_path / "o"
+    run_campaign(path, out, workers=1)
+    # rewrite the folder as the earlier version did: fingerprint of the campaign file alone, no inputs
+    manifest = json.loads((out / MANIFEST).read_text())
+    for p in _chunk_files(out):
+        p.unlink()
+    old = {k: v for k, v in manifest.items() if k not in ("inputs", "campaign_fingerprint", "runs")}
+    old["fingerprint"] = manifest["campaign_fingerprint"]
+    (out / MANIFEST).write_text(json.dumps(old))
+    with pytest.raises(ConfigError, match="did not record the input files"):
+        run_campaign(path, out, resume=True, workers=1)
+
+
+def test_load_results_checks_the_recorded_inputs(tmp_path):
+    design = tmp_path / "bandwidth.txt"
+    design.write_text("2.0\n", encoding="utf-8")
+    _, out = _run(tmp_path, "l", campaign(campaign={"evaluator": "campaign_helpers:FROM_FILE"},
+                                          options={"gust_std": 0.5, "design_file": str(design)}), workers=1)
+    design.write_text("5.0\n", encoding="utf-8")  # the report is of the rows as computed: still readable
+    assert load_results(out).table.num_rows == 50
+    manifest = json.loads((out / MANIFEST).read_text())
+    manifest["inputs"][0]["sha256"] = "0" * 64   # a manifest edited by hand no longer matches its fingerprint
+    (out / MANIFEST).write_text(json.dumps(manifest))
+    with pytest.raises(ConfigError, match="modified by hand"):
+        load_results(out)
+
+
+# ----------------------------------------------------------------------------------------------------------
+# prepare() is told the parameter specifications
+# ----------------------------------------------------------------------------------------------------------
+
+def test_prepare_receives_the_parameter_distributions(tmp_path):
+    from campaign_helpers import RECORD_PREPARE
+    from helirobust.campaign.execute import prepare_design
+    from helirobust.campaign.spec import NormalParameter, UniformParameter
+
+    spec = load_campaign(write_campaign(tmp_path / "p.toml", campaign()))
+    ctx = prepare_design(spec, RECORD_PREPARE, 0).value
+    assert ctx.parameters == spec.parameters
+    mass, damping = ctx.parameter("mass"), ctx.parameter("damping")
+    assert isinstance(mass, UniformParameter) and mass.distribution == "uniform"
+    assert isinstance(damping, NormalParameter) and (damping.mean, damping.std) == (0.5, 0.1)
+    # mass: nominal 1.0 kg +- 30 % -> [0.7, 1.3] kg; damping: the file's truncation [0.2, 0.8] N s/m
+    assert ctx.bounds() == {"mass": pytest.approx((0.7, 1.3)), "damping": (0.2, 0.8)}
+    assert ctx.nominal == {"mass": 1.0, "damping": 0.5}             # the nominal values as before
+    with pytest.raises(KeyError):
+        ctx.parameter("inertia")
+
+
+def test_prepare_context_without_parameters_still_works():
+    """An evaluator (or a test) building the context from the nominal values alone, as before."""
+    from helirobust.campaign.evaluators import PrepareContext
+
+    ctx = PrepareContext(0, {"mass": 2.0}, "linear", {})
+    assert ctx.parameters == () and ctx.bounds() == {}
+
+
+# ----------------------------------------------------------------------------------------------------------
+# The automatic executor
+# ----------------------------------------------------------------------------------------------------------
+
+def test_executor_rule_stays_in_process_on_two_cores():
+    from helirobust.campaign.engine import choose_executor
+
+    # hover-mass.toml: 1001 samples x 2 scenarios at 16.5 ms per flight (33 s in one process, docs) on this
+    # 2-core machine, where a LocalCluster of 2 workers took 85 s: one process, whatever the work
+    for work in (1001 * 0.033, 1e6):
+        choice = choose_executor(2, 1001, work / 1001, chunks=8)
+        assert choice.in_process and choice.label == "in-process" and "2 cores" in choice.reason
+    assert choose_executor(1, 10**6, 1.0, chunks=100).in_process
+
+
+def test_executor_rule_threshold():
+    from helirobust.campaign.engine import choose_executor, cluster_speedup
+
+    # speed-up k = min(cores - 1, chunks); the cluster needs W >= 2 S k / (k - 1) (the rule's closed form)
+    assert [cluster_speedup(c, 8) for c in (1, 2, 3, 4, 16)] == [0, 1, 2, 3, 8]
+    assert cluster_speedup(16, 3) == 3
+    # 4 cores, 8 chunks: k = 3, threshold 2 x 20 x 3 / 2 = 60 s
+    below = choose_executor(4, 1000, 0.059, chunks=8, startup_s=20.0)
+    above = choose_executor(4, 1000, 0.061, chunks=8, startup_s=20.0)
+    assert below.in_process and below.threshold_s == pytest.approx(60.0) and "below the 60 s" in below.reason
+    assert not above.in_process and above.workers == 4 and above.label == "LocalCluster(4 workers)"
+    assert above.work_s == pytest.approx(61.0)
+    # never more workers than chunks; too few chunks to share stays here
+    assert choose_executor(16, 3000, 1.0, chunks=3).workers == 3
+    assert choose_executor(16, 3000, 1.0, chunks=1).in_process
+    # the preparation of design points still to come counts as work: 2 x 20 x 7 / 6 = 46.7 s on 8 cores
+    assert choose_executor(8, 100, 0.1, chunks=10, fixed_s=30.0).in_process         # 40 s
+    assert not choose_executor(8, 100, 0.1, chunks=10, fixed_s=40.0).in_process     # 50 s
+    with pytest.raises(InputError, match="per_sample_s"):
+        choose_executor(4, 10, -1.0, chunks=2)
+    with pytest.raises(InputError, match="cores"):
+        choose_executor(0, 10, 1.0, chunks=2)
+
+
+def test_auto_executor_times_the_first_chunk_then_decides(tmp_path, monkeypatch):
+    """On a machine with cores to spare the first chunk is computed here and timed; a small campaign then
+    stays in this process, and the choice, its reason and the measured cost are recorded."""
+    from helirobust.campaign import engine
+
+    monkeypatch.setattr(engine, "_available_cores", lambda: 8)
+    seen = []
+    run, out = _run(tmp_path, "a", campaign(), progress=seen.append)
+    assert run.executor == "in-process" and run.per_sample_s is not None and run.per_sample_s > 0
+    assert run.executor_reason.startswith("after timing chunk d00000-s000000000 in this process")
+    assert "below the" in run.executor_reason
+    decided = [p for p in seen if p.executor]
+    assert decided[0].executor == "in-process" and decided[0].executor_reason == run.executor_reason
+    assert decided[0].chunks_done == 0                                  # told before the first chunk's rows
+    entry = json.loads((out / MANIFEST).read_text())["runs"][-1]
+    assert (entry["executor"], entry["cores"], entry["chunks_computed"]) == ("in-process", 8, 5)
+    assert entry["per_sample_s"] == run.per_sample_s and entry["reason"] == run.executor_reason
+    _, ref = _run(tmp_path, "ref", campaign(), workers=1)
+    assert_tables_equal(load_results(out).table, load_results(ref).table)
+
+
+def test_auto_executor_hands_the_rest_to_a_cluster_when_it_pays(tmp_path, monkeypatch):
+    """With a start-up of 0 s every measured campaign pays for a cluster: the first chunk is computed here,
+    the other four go to a LocalCluster of min(cores, chunks) workers (replaced here by a stand-in that
+    records what it got and computes in this process)."""
+    from helirobust.campaign import engine
+
+    monkeypatch.setattr(engine, "_available_cores", lambda: 8)
+    monkeypatch.setattr(engine, "LOCAL_CLUSTER_STARTUP_S", 0.0)
+    given = {}
+
+    def fake_dask(spec, evaluator, todo, on_rows, scheduler, workers, *args):
+        given.update(chunks=[c.id for c in todo], scheduler=scheduler, workers=workers)
+        engine._run_in_process(spec, evaluator, todo, on_rows)
+        return f"LocalCluster({workers} workers)", 0
+
+    monkeypatch.setattr(engine, "_run_dask", fake_dask)
+    run, out = _run(tmp_path, "c", campaign())
+    assert given == {"chunks": ["d00000-s000000005", "d00000-s000000010", "d00000-s000000015",
+                                "d00000-s000000020"], "scheduler": None, "workers": 4}
+    assert run.executor == "LocalCluster(4 workers)" and "4 workers save about" in run.executor_reason
+    _, ref = _run(tmp_path, "ref", campaign(), workers=1)
+    assert_tables_equal(load_results(out).table, load_results(ref).table)
+
+
+def test_auto_executor_on_two_cores_decides_at_once(tmp_path, monkeypatch):
+    from helirobust.campaign import engine
+
+    monkeypatch.setattr(engine, "_available_cores", lambda: 2)
+    seen = []
+    run, out = _run(tmp_path, "t", campaign(), progress=seen.append)
+    assert run.executor == "in-process" and run.per_sample_s is None and "2 cores" in run.executor_reason
+    assert [p.executor for p in seen][:2] == ["", "in-process"]          # decided before any chunk
+    # a resume appends its own entry; the report carries both, and the input files (none here)
+    run_campaign(tmp_path / "t.toml", out, resume=True)
+    runs = json.loads((out / MANIFEST).read_text())["runs"]
+    assert [r["executor"] for r in runs] == ["in-process", "none"]
+    assert runs[1]["reason"] == "nothing to compute: every chunk is on disk"
+    doc = report_dict(summarize(load_results(out)))
+    assert [r["executor"] for r in doc["campaign"]["runs"]] == ["in-process", "none"]
+    assert doc["campaign"]["inputs"] == []

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import pickle
 from pathlib import Path
@@ -322,3 +323,89 @@ def test_local_cluster_gives_the_in_process_rows(tmp_path, design_dir):
         run_campaign(path, tmp_path / f"{name}_1", workers=1)
         run_campaign(path, tmp_path / f"{name}_2", workers=2)
         assert_tables_equal(load_results(tmp_path / f"{name}_1").table, load_results(tmp_path / f"{name}_2").table)
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Input files: the design, the airframe and the scenarios are part of the fingerprint
+# ----------------------------------------------------------------------------------------------------------
+
+def test_input_files_of_a_design_folder_campaign(design_dir):
+    from helirobust.campaign.helicopter import input_files
+    from helirobust.campaign.spec import parse_campaign
+
+    spec = parse_campaign(_campaign(design_dir), check_evaluator=False)
+    files = input_files(spec)
+    folder = Path(design_dir)
+    assert files["design folder file controller.json (options.design_dir)"] == folder / "controller.json"
+    assert files["design folder file design.toml (options.design_dir)"] == folder / "design.toml"
+    assert files["airframe file (plant.airframe of the design)"].name == "xcell60.toml"
+    assert files["scenario file 'hover'"].name == "hover.toml"
+    assert files["scenario file 'hover-small'"].name == "hover-small.toml"
+    assert all(Path(p).is_file() for p in files.values())
+
+
+def test_resume_after_editing_the_design_file_is_refused(tmp_path, capsys):
+    """Run a campaign on a design file, lose a chunk, edit the design's weights, resume: a one-line error
+    (exit 2) naming the design file, and the folder exactly as it was."""
+    from helirobust.cli import main
+
+    design = tmp_path / "hover-fast.toml"
+    data = _fast_hover_data()
+    design.write_text(tomli_w.dumps(data), encoding="utf-8")
+    camp = {
+        "campaign": {"evaluator": "helicopter", "samples": 1, "seed": 2, "scenarios": ["hover-small"],
+                     "simulation": "linear", "chunk_size": 1},
+        "options": {"design": str(design), "duration_s": 4.0},
+        "parameters": {"mass": {"distribution": "uniform", "nominal": M0, "percent": 20.0}},
+        "specs": [{"metric": "rise_time_s", "operator": "<=", "threshold": 1.0}],
+    }
+    path = write_campaign(tmp_path / "c.toml", camp)
+    out = tmp_path / "out"
+    assert main(["campaign", "run", str(path), "--out", str(out), "--workers", "1", "--no-progress"]) == 0
+    capsys.readouterr()
+    labels = [e["label"] for e in json.loads((out / "manifest.json").read_text())["inputs"]]
+    assert labels == ["airframe file (plant.airframe of the design)", "design file (options.design)",
+                      "scenario file 'hover-small'"]
+    (out / "chunks" / "d00000-s000000001.parquet").unlink()
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    data["weights"]["S"]["w0"] = 4.0                                      # a different design
+    design.write_text(tomli_w.dumps(data), encoding="utf-8")
+    assert main(["campaign", "run", str(path), "--out", str(out), "--resume", "--workers", "1",
+                 "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("helirobust: error: "), err   # one line, no traceback
+    assert f"the design file (options.design) {design} changed since the run started" in lines[0]
+    assert "a fresh --out folder (without --resume)" in lines[0]
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
+
+
+# ----------------------------------------------------------------------------------------------------------
+# prepare: the uncertainty model covers the sampled range
+# ----------------------------------------------------------------------------------------------------------
+
+def test_affine_model_is_normalized_to_the_sampled_range(tmp_path, design_dir):
+    """Given the parameter specifications, prepare normalizes each UReal of the affine model to the range the
+    campaign samples (mass 8.2 kg +- 30 %: [5.74, 10.66] kg), so every sample has |delta| <= 1; the flights
+    are those of the fit-step normalization (delta x slope is the same first-order term)."""
+    from helirobust.campaign.spec import parse_campaign
+
+    spec = parse_campaign(_campaign(design_dir), check_evaluator=False)
+    opts = {"design_dir": design_dir, "duration_s": 6.0}
+    ranged = prepare({}, PrepareContext(0, spec.nominal_parameters(), "linear", opts, tuple(spec.parameters)))
+    legacy = prepare({}, PrepareContext(0, spec.nominal_parameters(), "linear", opts))
+    elements = {t[0].name: t[0] for t in ranged.affine_plant_terms()}
+    # the campaign's ranges: 8.2 kg +- 30 % and 0.18 kg m^2 +- 10 % (arithmetic)
+    assert (elements["mass"].lower, elements["mass"].upper) == pytest.approx((0.7 * M0, 1.3 * M0))
+    assert (elements["I_xx"].lower, elements["I_xx"].upper) == pytest.approx((0.9 * IXX0, 1.1 * IXX0))
+    # the fit-step normalization (affine_fit_fraction 0.1) spans a third of the mass range only
+    legacy_mass = {t[0].name: t[0] for t in legacy.affine_plant_terms()}["mass"]
+    assert legacy_mass.upper == pytest.approx(1.1 * M0)
+    params = {"mass": 1.3 * M0, "I_xx": 0.9 * IXX0}                       # a corner of the sampled range
+    assert max(abs(v) for v in ranged.deltas(params).values()) == pytest.approx(1.0)
+    a = evaluate(params, np.random.default_rng(4), "hover-small", _context(ranged, options=opts))
+    b = evaluate(params, np.random.default_rng(4), "hover-small", _context(legacy, options=opts))
+    assert a.keys() == b.keys()
+    for key in a:
+        if isinstance(a[key], float) and math.isfinite(a[key]):
+            assert a[key] == pytest.approx(b[key], rel=1e-7, abs=1e-12), key

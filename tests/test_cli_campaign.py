@@ -155,3 +155,31 @@ def test_report_draws_figures(tmp_path, capsys):
     assert all((out / "figures").joinpath(f.rsplit("/", 1)[-1]).stat().st_size > 1000 for f in figures)
     report = json.loads((out / "campaign.json").read_text())
     assert sorted(report["figures"]) == sorted(f"figures/{f.rsplit('/', 1)[-1]}" for f in figures)
+
+
+def test_executor_choice_is_printed_and_recorded(tmp_path, capsys):
+    path = write_campaign(tmp_path / "c.toml", campaign())
+    out = tmp_path / "o"
+    assert main(["campaign", "run", str(path), "--out", str(out), "--workers", "1"]) == 0
+    captured = capsys.readouterr()
+    assert "executor: in-process (workers = 1 asked for)" in captured.err      # the line above the bar
+    assert "executor: in-process (workers = 1 asked for)" in captured.out      # and in the summary
+    assert json.loads((out / "manifest.json").read_text())["runs"][0]["reason"] == "workers = 1 asked for"
+    assert main(["campaign", "run", str(path), "--out", str(out), "--resume", "--no-progress", "--json"]) == 0
+    run = json.loads(capsys.readouterr().out)
+    assert (run["executor"], run["executor_reason"]) == ("none", "nothing to compute: every chunk is on disk")
+    assert main(["campaign", "report", str(out), "--no-figures"]) == 0
+    capsys.readouterr()
+    runs = json.loads((out / "campaign.json").read_text())["campaign"]["runs"]
+    assert [r["executor"] for r in runs] == ["in-process", "none"]
+
+
+def test_resume_of_a_changed_campaign_is_one_line_exit_2(tmp_path, capsys):
+    path = write_campaign(tmp_path / "c.toml", campaign())
+    out = tmp_path / "o"
+    assert main(["campaign", "run", str(path), "--out", str(out), "--workers", "1", "--no-progress"]) == 0
+    capsys.readouterr()
+    write_campaign(path, campaign(campaign={"samples": 30}))
+    assert main(["campaign", "run", str(path), "--out", str(out), "--resume", "--no-progress"]) == 2
+    line = _one_line_error(capsys)
+    assert "cannot resume" in line and "(samples changed)" in line and "--out" in line

@@ -26,6 +26,8 @@ _EXPORTS = {
     "CampaignProgress": "engine",
     "CampaignRun": "engine",
     "ExecutionError": "engine",
+    "ExecutorChoice": "engine",
+    "choose_executor": "engine",
     "run_campaign": "engine",
     "BUILTIN_EVALUATORS": "evaluators",
     "COMPLETED": "evaluators",

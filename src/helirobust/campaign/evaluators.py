@@ -46,15 +46,25 @@ it is then wrapped in an :class:`Evaluator` that declares nothing (no checks bef
 ``prepare(design, context) -> object`` (optional)
     Called once per design point before its flights, e.g. to synthesize the controller from the sweep's
     weights on the nominal model. ``design`` is ``{name: value}`` of the design point (empty for a campaign
-    without a sweep); ``context`` is a :class:`PrepareContext`. The result must be picklable; each flight of
-    that design point receives it as ``context.prepared``. A :class:`helirobust.errors.NumericalError`
-    (e.g. ``SynthesisError``) marks every flight of the design point :data:`DESIGN_FAILED`.
+    without a sweep); ``context`` is a :class:`PrepareContext`: the nominal value of each uncertain
+    parameter (``context.nominal``) and its whole specification (``context.parameters``: distribution,
+    bounds, unit), so that ``prepare`` can build an uncertainty model that covers the range the campaign
+    samples (``context.bounds()``). The result must be picklable; each flight of that design point receives
+    it as ``context.prepared``. A :class:`helirobust.errors.NumericalError` (e.g. ``SynthesisError``) marks
+    every flight of the design point :data:`DESIGN_FAILED`.
 
 Both functions must be pure apart from ``rng``: the same arguments give the same result in any process.
 
 Declarations (all optional) let the campaign be checked before any work starts: the names of the uncertain
 parameters, design parameters, scenarios and metric keys the evaluator understands, the simulation kinds
 it offers, and a ``check(campaign)`` hook for its ``[options]``.
+
+``input_files(campaign) -> Mapping[str, path]`` (optional)
+    The files besides the campaign file whose content determines the rows (a design file, an airframe, a
+    scenario file), keyed by a label for messages (``"design file"``). The engine hashes their content into
+    the campaign's fingerprint, so ``resume`` refuses a folder whose inputs changed since it was started.
+    An evaluator that reads files named in ``[options]`` should declare them; one that does not leaves the
+    fingerprint to the campaign file alone.
 """
 
 from __future__ import annotations
@@ -133,12 +143,31 @@ class PrepareContext:
     simulation : {"linear", "nonlinear"}
     options : dict
         The campaign's ``[options]`` table, as read from the file.
+    parameters : tuple of UniformParameter or NormalParameter
+        The campaign's uncertain parameters in file order (:mod:`helirobust.campaign.spec`): ``name``,
+        ``distribution`` (``"uniform"`` or ``"normal"``), ``nominal``, ``lower`` and ``upper`` (the range the
+        samples fall in, in the parameter's unit; infinite for an untruncated normal), ``half_width``
+        (uniform) or ``mean`` and ``std`` (normal), ``unit``. Empty when the caller gives only the nominal
+        values (a context built by hand, as before this field existed).
     """
 
     design_index: int
     nominal: dict[str, float]
     simulation: str
     options: dict[str, Any]
+    parameters: tuple[Any, ...] = ()
+
+    def parameter(self, name: str):
+        """The specification of uncertain parameter ``name`` (``KeyError`` when the campaign has none)."""
+        for p in self.parameters:
+            if p.name == name:
+                return p
+        raise KeyError(name)
+
+    def bounds(self) -> dict[str, tuple[float, float]]:
+        """``{name: (lower, upper)}`` of every uncertain parameter: the interval its samples fall in, in its
+        unit (the whole real line for an untruncated normal)."""
+        return {p.name: (float(p.lower), float(p.upper)) for p in self.parameters}
 
 
 @dataclass(frozen=True)
@@ -204,6 +233,9 @@ class Evaluator:
         Rough wall time of one ``evaluate`` call, seconds (or one value per simulation kind); sizes the
         chunks when the campaign does not (:meth:`cost`).
     description : str
+    input_files : callable, optional
+        ``input_files(campaign: CampaignSpec) -> Mapping[str, str | Path]``: the files besides the campaign
+        file whose content determines the rows, by label (module docstring); part of the fingerprint.
     """
 
     name: str
@@ -217,12 +249,14 @@ class Evaluator:
     check: Callable[["CampaignSpec"], None] | None = None
     cost_s: float | dict[str, float] = 0.05
     description: str = field(default="", compare=False)
+    input_files: Callable[["CampaignSpec"], Mapping[str, Any]] | None = None
 
     def __post_init__(self):
         if not callable(self.evaluate):
             raise TypeError(f"Evaluator {self.name!r}: evaluate must be callable")
-        if self.prepare is not None and not callable(self.prepare):
-            raise TypeError(f"Evaluator {self.name!r}: prepare must be callable or None")
+        for hook in ("prepare", "check", "input_files"):
+            if getattr(self, hook) is not None and not callable(getattr(self, hook)):
+                raise TypeError(f"Evaluator {self.name!r}: {hook} must be callable or None")
         bad = set(self.simulations) - set(SIMULATIONS)
         if bad:
             raise ValueError(f"Evaluator {self.name!r}: unknown simulations {sorted(bad)}")

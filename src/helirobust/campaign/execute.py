@@ -153,14 +153,16 @@ def plan_chunks(spec: CampaignSpec, chunk_size: int) -> tuple[Chunk, ...]:
 def prepare_design(spec: CampaignSpec, evaluator: Evaluator, design: int) -> PreparedDesign:
     """Run ``evaluator.prepare`` for design point ``design`` (nothing to do without one).
 
-    A :class:`helirobust.errors.NumericalError` (e.g. a failed synthesis) is recorded; any other exception
-    is raised as :class:`EvaluatorError` naming the design point.
+    ``prepare`` receives the design point and a :class:`PrepareContext` with the nominal values and the
+    specifications (distribution, bounds) of the uncertain parameters. A
+    :class:`helirobust.errors.NumericalError` (e.g. a failed synthesis) is recorded; any other exception is
+    raised as :class:`EvaluatorError` naming the design point.
     """
     if evaluator.prepare is None:
         return PreparedDesign(design, True)
     point = spec.design_point(design)
     ctx = PrepareContext(design_index=design, nominal=spec.nominal_parameters(), simulation=spec.simulation,
-                         options=spec.options)
+                         options=spec.options, parameters=tuple(spec.parameters))
     try:
         value = evaluator.prepare(point, ctx)
     except NumericalError as exc:

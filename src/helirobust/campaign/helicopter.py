@@ -18,7 +18,11 @@ What runs where
   uncertain parameter ``p``, ``[[A, B], [C, D]](p) = S0 + sum_i (p_i - p0_i) dS_i/dp_i`` about the design's
   nominal airframe (paper Eq. 11, ``A + delta A_hat``), each slope the central difference of two re-trimmed
   linearizations at ``p0 (1 +- f)`` with ``f = affine_fit_fraction`` (default 0.1;
-  :func:`helirobust.heli.uncertainty.sweep_parameters`), and the trim inputs to the same first order;
+  :func:`helirobust.heli.uncertainty.sweep_parameters`), and the trim inputs to the same first order. The
+  uncertain model is normalized to the range the campaign samples (``PrepareContext.parameters``): each
+  parameter is a ``UReal`` about ``p0`` whose ``delta in [-1, 1]`` covers the distribution's bounds
+  (:meth:`HelicopterPrepared.affine_plant_terms`), so the prepared loop is an uncertainty model of every
+  sampled helicopter (the flights do not depend on the normalization);
 * nonlinear simulation: the nominal trim and the heading-heave stabilizer of the nominal linearization
   (:func:`helirobust.heli.nonlinear_sim.heading_heave_stabilizer`; the paper leaves those channels open).
 
@@ -105,10 +109,11 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from ..config import resolve_preset
 from ..errors import ConfigError, InputError, SimulationError
 from ..heli.airframe import Airframe, load_airframe
-from ..heli.design import (AirframePlant, DesignConfig, load_design, load_design_config, parse_design_config,
-                           run_design)
+from ..heli.design import (DESIGN_DIR, AirframePlant, DesignConfig, load_design, load_design_config,
+                           parse_design_config, run_design)
 from ..heli.linearize import linearize
 from ..heli.nonlinear_sim import LoopController, heading_heave_stabilizer, simulate_nonlinear
 from ..heli.scenarios import SCENARIO_DIR, Scenario, load_scenario
@@ -138,6 +143,7 @@ __all__ = [
     "prepare",
     "evaluate",
     "check",
+    "input_files",
     "HELICOPTER",
 ]
 
@@ -438,7 +444,9 @@ class _AffineParameter:
     ``name`` is the campaign's, ``dotted`` the airframe's (``mass.m``); ``p0`` its nominal value (the design's
     airframe); ``slope`` is ``dS/dp`` of the stacked ``[[A, B], [C, D]]`` of the plant per unit of ``p``
     (central difference at ``p0 (1 +- fraction)``), ``trim_slope`` ``du_trim/dp`` per input (rad per unit),
-    both None for nonlinear-only use.
+    both None for nonlinear-only use. ``scale`` is the change of ``p`` per unit of its normalized delta,
+    ``max(upper - p0, p0 - lower)`` over the sampled range ``[lower, upper]`` (``|p0| fraction`` when the
+    range is not known), so that ``delta = (p - p0) / scale`` lies in [-1, 1] for every sample.
     """
 
     name: str
@@ -447,6 +455,11 @@ class _AffineParameter:
     fraction: float
     slope: np.ndarray | None
     trim_slope: np.ndarray | None
+    scale: float = math.nan
+
+    @property
+    def delta_scale(self) -> float:
+        return self.scale if math.isfinite(self.scale) and self.scale > 0 else abs(self.p0) * self.fraction
 
 
 @dataclass(frozen=True, eq=False)
@@ -510,18 +523,20 @@ class HelicopterPrepared:
 
     def affine_plant_terms(self):
         """``(element, dA, dB, dC, dD)`` per parameter, per unit of its normalized delta
-        ``(p - p0) / (|p0| fraction)`` (for :meth:`UncertainSystem.from_affine`)."""
+        ``(p - p0) / scale`` (for :meth:`UncertainSystem.from_affine`): the element is
+        ``UReal(name, p0, plusminus=scale)``, whose ``delta in [-1, 1]`` covers the sampled range."""
         n, m = self.plant.A.shape[0], self.plant.B.shape[1]
         terms = []
         for p in self.parameters:
-            S = p.slope * abs(p.p0) * p.fraction
-            terms.append((UReal(p.name, p.p0, percent=100.0 * p.fraction), S[:n, :n], S[:n, n:n + m], S[n:, :n],
+            scale = p.delta_scale
+            S = p.slope * scale
+            terms.append((UReal(p.name, p.p0, plusminus=scale), S[:n, :n], S[:n, n:n + m], S[n:, :n],
                           S[n:, n:n + m]))
         return terms
 
     def deltas(self, values: Mapping[str, float]) -> dict[str, float]:
         """Normalized deltas of the affine model for parameter values by campaign name."""
-        return {p.name: (values[p.name] - p.p0) / (abs(p.p0) * p.fraction) for p in self.parameters}
+        return {p.name: (values[p.name] - p.p0) / p.delta_scale for p in self.parameters}
 
     def affine_trim_inputs(self, values: Mapping[str, float]) -> dict[str, float] | None:
         """Trim inputs (rad) of the airframe at ``values``, to first order (None without a trim)."""
@@ -663,7 +678,8 @@ def prepare(design: Mapping[str, float], context: PrepareContext) -> HelicopterP
     direction_deg = float(getattr(plant, "direction_deg", 0.0))
     climb = float(getattr(plant, "climb", 0.0))
     subsystem = str(getattr(plant, "subsystem", "full"))
-    names = list(context.nominal)
+    specs = {p.name: p for p in context.parameters}
+    names = list(specs) if specs else list(context.nominal)
     params: list[_AffineParameter] = []
     if names:
         dotted = [resolve_parameter(af, n, f"parameters.{n}") for n in names]
@@ -684,7 +700,11 @@ def prepare(design: Mapping[str, float], context: PrepareContext) -> HelicopterP
                 if hi.trim is not None and lo.trim is not None:
                     trim_slopes[i] = (np.asarray(hi.trim.u, float) - np.asarray(lo.trim.u, float)) / step
         for i, (n, d) in enumerate(zip(names, dotted)):
-            params.append(_AffineParameter(n, d, float(af.parameter(d)), r, slopes[i], trim_slopes[i]))
+            p0 = float(af.parameter(d))
+            scale = math.nan  # the range is unknown to a context built with the nominal values only
+            if n in specs and math.isfinite(specs[n].lower) and math.isfinite(specs[n].upper):
+                scale = max(float(specs[n].upper) - p0, p0 - float(specs[n].lower))
+            params.append(_AffineParameter(n, d, p0, r, slopes[i], trim_slopes[i], scale))
     hh = None
     if context.simulation == "nonlinear" and not set(_HEADING_HEAVE_INPUTS) & set(K.output_labels):
         hh = _Matrices.of(heading_heave_stabilizer(linearize(af, tp)).sys)
@@ -1036,6 +1056,49 @@ def check(campaign) -> None:
                                          f"{exc.reason}", src) from None
 
 
+#: Files of a folder written by ``helirobust design --out DIR`` that :func:`helirobust.heli.design.load_design`
+#: reads (the optional ones when present).
+_DESIGN_FOLDER_FILES = ("design.toml", "design.json", "controller.json", "plant.json", "model.json", "trim.json",
+                        "controller_discrete.json", "plant_discrete.json")
+
+
+def input_files(campaign) -> dict[str, Path]:
+    """The files whose content determines the rows besides the campaign file (``Evaluator.input_files``).
+
+    The design file (``options.design``: a preset's file or the given path) or the files of the design folder
+    (``options.design_dir``), the airframe file (or plant file) the design names, and the file of each of the
+    campaign's scenarios. The engine hashes their contents into the fingerprint, so a resume after one of
+    them was edited is refused.
+
+    Returns
+    -------
+    dict of str to Path
+        Label (for messages) -> file.
+    """
+    opts = parse_options(campaign.options, campaign.source)
+    files: dict[str, Path] = {}
+    if opts.design_dir is not None:
+        folder = Path(opts.design_dir)
+        for name in _DESIGN_FOLDER_FILES:
+            if (folder / name).is_file():
+                files[f"design folder file {name} (options.design_dir)"] = folder / name
+        cfg = load_design_config(folder / "design.toml")
+    else:
+        try:
+            path = resolve_preset(opts.design, DESIGN_DIR, "design")
+        except ConfigError as exc:
+            raise ConfigError("options.design", exc.reason, campaign.source) from None
+        files["design file (options.design)"] = path
+        cfg = load_design_config(path)
+    if isinstance(cfg.plant, AirframePlant):
+        files["airframe file (plant.airframe of the design)"] = Path(load_airframe(cfg.plant.airframe).path)
+    else:
+        files["plant file (plant.file of the design)"] = Path(cfg.plant.path)
+    for name in campaign.scenarios:
+        files[f"scenario file {name!r}"] = resolve_preset(name, SCENARIO_DIR, "scenario")
+    return files
+
+
 #: The registered evaluator ``"helicopter"``.
 HELICOPTER = Evaluator(
     name="helicopter",
@@ -1048,4 +1111,5 @@ HELICOPTER = Evaluator(
     check=check,
     cost_s={"linear": 0.02, "nonlinear": 0.08},   # s per flight, measured (docs/campaigns.md)
     description="H-infinity design flown on perturbed helicopters: linear (affine or re-trimmed) or nonlinear 6-DOF",
+    input_files=input_files,
 )

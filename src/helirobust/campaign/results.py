@@ -42,7 +42,8 @@ from .evaluators import COMPLETED
 from .execute import (COL_DESIGN, COL_NOMINAL, COL_PASS, COL_SAMPLE, COL_SCENARIO, COL_STATUS, METRIC_PREFIX,
                       PARAM_PREFIX, PASS_PREFIX, plan_chunks)
 from .spec import CampaignSpec, Objective, Spec, parse_campaign
-from .store import CAMPAIGN_COPY, MANIFEST, CampaignOutputError, chunk_is_done, read_chunks, read_manifest
+from .store import (CAMPAIGN_COPY, MANIFEST, CampaignOutputError, chunk_is_done, read_chunks, read_manifest,
+                    run_fingerprint)
 
 __all__ = [
     "ALL",
@@ -129,7 +130,8 @@ def load_results(out: str | Path, partial: bool = False) -> CampaignResults:
     manifest = read_manifest(out)
     spec = parse_campaign(read_toml(out / CAMPAIGN_COPY, what="campaign file"), source=str(out / CAMPAIGN_COPY),
                           check_evaluator=False)
-    if spec.fingerprint() != manifest.get("fingerprint"):
+    # the input files may have changed since the run; their digests as they were are in the manifest
+    if run_fingerprint(spec.fingerprint(), manifest.get("inputs") or ()) != manifest.get("fingerprint"):
         raise ConfigError("campaign", f"{out / CAMPAIGN_COPY} does not match {out / MANIFEST} (fingerprints "
                                       "differ); the folder was modified by hand", str(out / CAMPAIGN_COPY))
     chunks = plan_chunks(spec, int(manifest["chunk_size"]))
@@ -329,7 +331,12 @@ class SweepSummary:
 
 @dataclass(frozen=True)
 class CampaignSummary:
-    """Everything ``campaign.json`` reports."""
+    """Everything ``campaign.json`` reports.
+
+    ``inputs`` are the input files the rows were computed from (label, path, SHA-256 of the content) and
+    ``runs`` the calls of :func:`run_campaign` that wrote them (executor, reason, timing), both from the
+    manifest.
+    """
 
     spec: CampaignSpec
     fingerprint: str
@@ -338,6 +345,8 @@ class CampaignSummary:
     designs: tuple[DesignSummary, ...]
     focus: int
     sweep: SweepSummary | None
+    inputs: tuple[dict[str, Any], ...] = ()
+    runs: tuple[dict[str, Any], ...] = ()
 
     @property
     def complete(self) -> bool:
@@ -643,7 +652,8 @@ def summarize(results: CampaignResults) -> CampaignSummary:
             histograms=tuple(_histograms(v, opts)) if detail else (),
             scatter=tuple(_scatter(v, opts)) if detail else ()))
     return CampaignSummary(spec, results.manifest["fingerprint"], results.table.num_rows, results.missing,
-                           tuple(summaries), focus, sweep)
+                           tuple(summaries), focus, sweep, inputs=tuple(results.manifest.get("inputs") or ()),
+                           runs=tuple(results.manifest.get("runs") or ()))
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -704,7 +714,8 @@ def report_dict(summary: CampaignSummary) -> dict[str, Any]:
         "campaign": {"name": spec.name, "description": spec.description, "evaluator": spec.evaluator,
                      "samples": spec.samples, "seed": spec.seed, "scenarios": list(spec.scenarios),
                      "simulation": spec.simulation, "nominal": spec.nominal, "fingerprint": summary.fingerprint,
-                     "rows": summary.rows, "complete": summary.complete, "missing_chunks": list(summary.missing)},
+                     "rows": summary.rows, "complete": summary.complete, "missing_chunks": list(summary.missing),
+                     "inputs": [dict(e) for e in summary.inputs], "runs": [dict(r) for r in summary.runs]},
         "parameters": [p.to_dict() for p in spec.parameters],
         "specs": [_spec_dict(s) for s in spec.specs],
         "statistics": {"confidence": spec.report.confidence, "interval": spec.report.interval,

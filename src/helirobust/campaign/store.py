@@ -3,7 +3,8 @@
 Layout::
 
     OUT/
-      manifest.json            what was run (fingerprint, chunk size, versions) and whether it finished
+      manifest.json            what was run (fingerprint, input files, chunk size, executor, versions) and
+                               whether it finished
       campaign.toml            the campaign file, verbatim
       chunks/d00000-s000000000.parquet   one file per chunk, rows in (sample, scenario) order
       campaign.json            written by ``helirobust campaign report``
@@ -16,10 +17,11 @@ done when its file exists, reads, and says so. Nothing else needs to be trusted 
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Mapping, Sequence
 
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -44,6 +46,7 @@ __all__ = [
     "read_manifest",
     "write_manifest",
     "remove_temporaries",
+    "run_fingerprint",
 ]
 
 MANIFEST = "manifest.json"
@@ -68,6 +71,32 @@ def _column_type(name: str) -> pa.DataType:
     if name.startswith((DESIGN_PREFIX, PARAM_PREFIX, DELTA_PREFIX, METRIC_PREFIX)):
         return pa.float64()
     raise ValueError(f"unknown campaign column {name!r}")
+
+
+def run_fingerprint(campaign_fingerprint: str, inputs: Sequence[Mapping[str, str]] = ()) -> str:
+    """The fingerprint of a run: the campaign file's (:meth:`CampaignSpec.fingerprint`) combined with the
+    content of the evaluator's input files (design, airframe, scenario files).
+
+    Parameters
+    ----------
+    campaign_fingerprint : str
+    inputs : sequence of mapping
+        ``{"label", "path", "sha256"}`` per input file (the manifest's ``inputs``). Only the labels and the
+        SHA-256 of the contents count: a file moved unchanged keeps the fingerprint, a file edited (even
+        with its modification time restored) changes it.
+
+    Returns
+    -------
+    str
+        SHA-256 hex digest; the campaign's own fingerprint when there are no input files, so that a
+        campaign of an evaluator that reads no files (and every folder written before input files were
+        recorded) keeps the fingerprint it always had.
+    """
+    if not inputs:
+        return campaign_fingerprint
+    doc = {"campaign": campaign_fingerprint, "inputs": {e["label"]: e["sha256"] for e in inputs}}
+    text = json.dumps(doc, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
 def chunk_path(out: str | Path, chunk: Chunk) -> Path:

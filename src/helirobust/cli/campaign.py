@@ -3,10 +3,14 @@
 * ``campaign run FILE --out DIR [--scheduler tcp://HOST:PORT] [--workers N] [--resume] [--no-progress]
   [--json]`` validates the campaign file (every error before any work starts), runs it -- in this process or
   on a local cluster by default, on an existing Dask cluster with ``--scheduler`` -- with a progress bar on
-  stderr, and writes the rows chunk by chunk to ``DIR/chunks/*.parquet``. ``--resume`` continues an
-  interrupted run in ``DIR``. ``--json`` prints one object: ``out``, ``fingerprint``, ``executor``,
-  ``chunk_size``, ``chunks_total``, ``chunks_skipped``, ``chunks_computed``, ``chunks_resubmitted``, ``rows``,
-  ``elapsed_s``.
+  stderr, and writes the rows chunk by chunk to ``DIR/chunks/*.parquet``. Without ``--workers`` the executor
+  is chosen by :func:`helirobust.campaign.engine.choose_executor` (in this process unless a local cluster pays
+  for its start-up); the choice and its reason are printed (a line above the progress bar, and in the
+  summary line) and recorded in ``DIR/manifest.json``. ``--resume`` continues an interrupted run in ``DIR``;
+  it refuses (exit 2, the folder untouched) when the campaign file or an input file it reads (design,
+  airframe, scenario) changed since the run started. ``--json`` prints one object: ``out``, ``fingerprint``,
+  ``executor``, ``chunk_size``, ``chunks_total``, ``chunks_skipped``, ``chunks_computed``,
+  ``chunks_resubmitted``, ``rows``, ``elapsed_s``, ``executor_reason``, ``per_sample_s``.
 * ``campaign report DIR [--partial] [--no-figures] [--json]`` summarizes the rows into ``DIR/campaign.json``
   (schema in ``docs/campaigns.md``) and draws the figures into ``DIR/figures/``: histograms of the metrics
   under a spec, scatter plots of each parameter against them, and for a sweep the Pareto front. ``--json``
@@ -67,10 +71,15 @@ def register(subparsers) -> None:
 
 def _as_flag_error(exc: InputError):
     """An engine error about one of its arguments, reworded for the flag it came from."""
+    from ..errors import ConfigError
     from . import CliUsageError
 
     flag = _FLAGS.get(exc.field)
     if flag is None:
+        advice = "a new output folder (without resume)"
+        if isinstance(exc, ConfigError) and advice in exc.reason:  # a refused --resume
+            return ConfigError(exc.field, exc.reason.replace(advice, "a fresh --out folder (without --resume)"),
+                               exc.source)
         return exc
     reason = exc.reason.replace("resume it,", "pass --resume to continue it,")
     return CliUsageError(f"{flag}: {reason}")
@@ -100,18 +109,23 @@ def _cmd_run(args) -> int:
     print(f"campaign {run.fingerprint[:12]}: {run.rows} flights in {run.chunks_total} chunks "
           f"({run.chunks_computed} computed, {run.chunks_skipped} already on disk) with {run.executor} "
           f"in {run.elapsed_s:.1f} s -> {run.out}")
+    print(f"executor: {run.executor} ({run.executor_reason})")
     print(f"next: helirobust campaign report {run.out}")
     return 0
 
 
 class _progress_bar:
-    """A rich progress bar on stderr fed by the engine's progress callback (a no-op when disabled)."""
+    """A rich progress bar on stderr fed by the engine's progress callback (a no-op when disabled).
+
+    The executor shows in the bar; when it is chosen, one line above the bar says which and why.
+    """
 
     def __init__(self, enabled: bool, label: str):
         self.enabled = enabled
         self.label = label
         self._progress = None
         self._task = None
+        self._executor = ""
 
     def __enter__(self):
         if not self.enabled:
@@ -121,16 +135,21 @@ class _progress_bar:
                                    TimeRemainingColumn)
 
         self._progress = Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-                                  TextColumn("flights"), TextColumn("{task.fields[chunks]}"), TimeElapsedColumn(),
+                                  TextColumn("flights"), TextColumn("{task.fields[chunks]}"),
+                                  TextColumn("{task.fields[executor]}"), TimeElapsedColumn(),
                                   TimeRemainingColumn(), console=Console(stderr=True), transient=False)
         return self._update
 
     def _update(self, p) -> None:
         if self._task is None:  # started by the first report, i.e. once the output folder is accepted
             self._progress.start()
-            self._task = self._progress.add_task(self.label, total=p.rows_total, chunks="")
+            self._task = self._progress.add_task(self.label, total=p.rows_total, chunks="", executor="")
+        if p.executor and p.executor != self._executor:
+            self._executor = p.executor
+            self._progress.console.print(f"executor: {p.executor} ({p.executor_reason})", markup=False,
+                                         highlight=False)
         self._progress.update(self._task, completed=p.rows_done, total=p.rows_total,
-                              chunks=f"chunk {p.chunks_done}/{p.chunks_total}")
+                              chunks=f"chunk {p.chunks_done}/{p.chunks_total}", executor=p.executor)
 
     def __exit__(self, *exc) -> None:
         if self._task is not None:
