@@ -173,7 +173,8 @@ DEPARTURES: tuple[Departure, ...] = (
               "with γ > 1 the bounds hold only scaled by γ"),
     Departure("Suboptimal controller",
               "does not say at which γ the controller is computed",
-              "γ_opt by bisection (relative tolerance 1e-4), the controller at 1.05 γ_opt, then verified "
+              "γ_opt by a search on the Riccati existence test (relative tolerance 1e-4), the controller at "
+              "1.05 γ_opt, then verified "
               "independently (closed-loop stability and ||Fl(P, K)||∞ ≤ γ)",
               "the optimal central controller has poles running off to infinity"),
     Departure("Flight computer",
@@ -1629,7 +1630,8 @@ def _section_design(ctx: _Run):
         subs.append(Section(f"{name.capitalize()} design", blocks, id=f"design-{name}"))
     return Section("H∞ designs and the paper's conditions", (
         Prose("Each design file (`src/helirobust/heli/designs/*.toml`) names the plant, the tracked outputs, the "
-              "weights of Eqs 33-34 and the synthesis settings. γ_opt is found by bisection, the controller is "
+              "weights of Eqs 33-34 and the synthesis settings. γ_opt is found by a search on the Riccati "
+              "existence conditions (docs/synthesis.md), the controller is "
               "computed at γ_rel × γ_opt and then verified independently; Eqs 29 and 32 are checked on a "
               "frequency grid as the paper states them and scaled by γ."),), tuple(subs), id="designs")
 

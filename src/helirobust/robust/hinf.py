@@ -887,7 +887,8 @@ def _check_param(name: str, value, lo: float | None = None, lo_strict=True, hi: 
 def hinfsyn(P: GeneralizedPlant, *, gamma: float | None = None, gamma_rel: float = 1.05, rtol: float = 1e-4,
             gamma_min: float | None = None, gamma_max: float | None = None, time_limit_s: float = 60.0,
             method: Method = "slycot", balance: bool = True, norm_tol: float = 1e-6) -> HinfResult:
-    """H-infinity synthesis: optimal gamma by bisection, final design at ``gamma_rel * gamma_opt``, verified.
+    """H-infinity synthesis: optimal gamma by the existence-test search, final design at ``gamma_rel *
+    gamma_opt``, verified.
 
     Parameters
     ----------
