@@ -325,16 +325,22 @@ def _folder_state(out: Path) -> dict[str, bytes]:
     return {str(p.relative_to(out)): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()}
 
 
-def test_resume_refuses_an_edited_input_file_and_leaves_the_folder_alone(tmp_path):
-    """The design file an evaluator reads is part of the fingerprint: edited between a run and its resume,
-    the resume stops with a ConfigError naming the file, and writes or deletes nothing."""
+def _run_with_design_file(tmp_path, name: str):
+    """A finished run of the evaluator that reads its bandwidth from a design file: (file, data, toml, out)."""
     design = tmp_path / "bandwidth.txt"
     design.write_text("2.0\n", encoding="utf-8")
     data = campaign(campaign={"evaluator": "campaign_helpers:FROM_FILE"},
                     options={"gust_std": 0.5, "design_file": str(design)})
-    path = write_campaign(tmp_path / "f.toml", data)
-    out = tmp_path / "f"
+    path = write_campaign(tmp_path / f"{name}.toml", data)
+    out = tmp_path / name
     run_campaign(path, out, workers=1)
+    return design, data, path, out
+
+
+def test_resume_refuses_an_edited_input_file_and_leaves_the_folder_alone(tmp_path):
+    """The design file an evaluator reads is part of the fingerprint: edited between a run and its resume,
+    the resume stops with a ConfigError naming the file, and writes or deletes nothing."""
+    design, data, path, out = _run_with_design_file(tmp_path, "f")
     manifest = json.loads((out / MANIFEST).read_text())
     assert [e["label"] for e in manifest["inputs"]] == ["design file (options.design_file)"]
     assert manifest["inputs"][0]["path"] == str(design.resolve())
@@ -376,13 +382,7 @@ def test_resume_names_the_changed_campaign_entries(tmp_path):
 def test_old_folder_without_recorded_inputs_is_not_resumed_blindly(tmp_path):
     """A folder whose manifest predates the input files cannot tell whether they changed: refused, with
     that reason; its results still load."""
-    design = tmp_path / "bandwidth.txt"
-    design.write_text("2.0\n", encoding="utf-8")
-    data = campaign(campaign={"evaluator": "campaign_helpers:FROM_FILE"},
-                    options={"gust_std": 0.5, "design_file": str(design)})
-    path = write_campaign(tmp_path / "o.toml", data)
-    out = tmp_path / "o"
-    run_campaign(path, out, workers=1)
+    design, data, path, out = _run_with_design_file(tmp_path, "o")
     # rewrite the folder as the earlier version did: fingerprint of the campaign file alone, no inputs
     manifest = json.loads((out / MANIFEST).read_text())
     for p in _chunk_files(out):
