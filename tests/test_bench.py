@@ -19,7 +19,6 @@ from helirobust.errors import InputError
 from helirobust.robust.hinf import hinfsyn
 from helirobust.robust.mixsyn import mixsyn_plant
 from helirobust.robust.plant import named_ss
-from helirobust.robust.uncertain import UReal
 
 # The keys issue 8 requires in every JSON object, with the types they may take.
 REQUIRED = {"case": (str,), "ours_s": (float,), "peer": (str,), "peer_s": (float, type(None)),

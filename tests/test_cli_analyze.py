@@ -10,21 +10,15 @@ import pytest
 
 from helirobust.cli import analyze as cli_analyze
 from helirobust.cli import main
-from helirobust.heli.design import DESIGN_DIR, load_design_config, parse_design_config, run_design, write_design
 
 from cli_helpers import assert_one_line_error
+from design_helpers import quick_hover_design
 
 
 @pytest.fixture(scope="module")
 def design_dir(tmp_path_factory):
-    """The shipped hover design, continuous only and with a coarse gamma bisection (a quick synthesis)."""
-    data = load_design_config("hover").to_dict()
-    del data["synthesis"]["sample_time_s"]
-    data["synthesis"]["rtol"] = 1e-2
-    cfg = parse_design_config(data, source=str(DESIGN_DIR / "hover.toml"), base_dir=DESIGN_DIR, default_name="hover")
-    out = tmp_path_factory.mktemp("design") / "hover"
-    write_design(run_design(cfg), out)
-    return out
+    """The shipped hover design, continuous only and with a coarse gamma search (a quick synthesis)."""
+    return quick_hover_design(tmp_path_factory.mktemp("design") / "hover")
 
 
 @pytest.fixture(scope="module")

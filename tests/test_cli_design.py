@@ -10,43 +10,14 @@ import contextlib
 import io
 import json
 
-import control
 import numpy as np
 import pytest
 import scipy.io
 
 from helirobust.cli import main
-from helirobust.heli.design import plant_to_dict
 
 from cli_helpers import assert_one_line_error
-
-SP_DESIGN = """
-name = "sp-2-11"
-[plant]
-file = "plant.json"
-[tracking]
-tracked = ["y"]
-[weights.S]
-form = "paper"
-M = 1.5
-w0 = 10.0
-A = 1e-4
-[weights.KS]
-form = "constant"
-gain = 1.0
-[synthesis]
-sample_time_s = 0.01
-"""
-
-
-def write_sp(folder):
-    """S&P Example 2.11: G = 200/((10 s + 1)(0.05 s + 1)^2), W1 = (s/1.5 + 10)/(s + 1e-3), W2 = 1."""
-    G = control.ss(control.tf(200, [1]) * control.tf(1, [10, 1]) * control.tf(1, [0.05, 1]) ** 2)
-    G = control.ss(G.A, G.B, G.C, G.D, inputs=["u"], outputs=["y"])
-    (folder / "plant.json").write_text(json.dumps(plant_to_dict(G)))
-    (folder / "sp.toml").write_text(SP_DESIGN)
-    return folder / "sp.toml"
-
+from design_helpers import write_sp
 
 def run(capsys, *argv):
     code = main(list(argv))
@@ -58,7 +29,7 @@ def run(capsys, *argv):
 
 @pytest.fixture(scope="module")
 def design_file(tmp_path_factory):
-    return write_sp(tmp_path_factory.mktemp("sp_cli"))
+    return write_sp(tmp_path_factory.mktemp("sp_cli"), "[synthesis]\nsample_time_s = 0.01\n")
 
 
 @pytest.fixture(scope="module")

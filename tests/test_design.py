@@ -21,13 +21,14 @@ import scipy.signal
 
 from helirobust.errors import AssumptionError, ConfigError
 from helirobust.heli.design import (DESIGN_DIR, DesignConfig, DesignResult, FilePlant, list_designs,
-                                    load_design, load_design_config, parse_design_config, plant_to_dict,
-                                    run_design, write_design)
+                                    load_design, load_design_config, parse_design_config, run_design, write_design)
 from helirobust.heli.linearize import linearize
 from helirobust.heli.airframe import load_airframe
 from helirobust.heli import subsystems
 from helirobust.heli.scenarios import load_scenario
 from helirobust.heli.trim import trim
+
+from design_helpers import sp_plant_dict, write_sp
 
 CYCLIC_LIMIT = 0.096  # rad, X-Cell cyclic travel (airframes.md, xcell60.toml actuators block)
 
@@ -63,38 +64,6 @@ def sweep_peak(sys, omega):
         H = C @ np.linalg.solve(s * np.eye(n) - A, B) + D
         peak = max(peak, np.linalg.svd(H, compute_uv=False)[0])
     return peak
-
-
-def sp_plant_dict():
-    """S&P Example 2.11 plant G = 200/((10 s + 1)(0.05 s + 1)^2) as a plant-file dict."""
-    G = control.ss(control.tf(200, [1]) * control.tf(1, [10, 1]) * control.tf(1, [0.05, 1]) ** 2)
-    d = plant_to_dict(control.ss(G.A, G.B, G.C, G.D, inputs=["u"], outputs=["y"], states=["x0", "x1", "x2"]))
-    d.update({"name": "sp_2_11", "eigenvalues": "ignored", "trim": None})  # extra keys are ignored
-    return d
-
-
-SP_DESIGN = """
-name = "sp-2-11"
-description = "Skogestad and Postlethwaite, Example 2.11"
-[plant]
-file = "plant.json"
-[tracking]
-tracked = ["y"]
-[weights.S]
-form = "paper"
-M = 1.5
-w0 = 10.0
-A = 1e-4
-[weights.KS]
-form = "constant"
-gain = 1.0
-"""
-
-
-def write_sp(tmp, extra=""):
-    (tmp / "plant.json").write_text(json.dumps(sp_plant_dict()))
-    (tmp / "sp.toml").write_text(SP_DESIGN + extra)
-    return tmp / "sp.toml"
 
 
 # ---------------------------------------------------------------------------------------------------------

@@ -12,8 +12,7 @@ import pytest
 from helirobust.errors import InputError, UnsupportedError
 from helirobust.heli import analysis as A
 from helirobust.heli.baselines import feedback_form
-from helirobust.heli.design import DESIGN_DIR, build_weights, load_design, load_design_config, parse_design_config, \
-    run_design, write_design
+from helirobust.heli.design import build_weights, load_design
 from helirobust.heli.uncertainty import build_uncertain_model, mass_uncertainty
 from helirobust.robust.mixsyn import mixsyn_plant
 from helirobust.robust.metrics import step_metrics
@@ -21,20 +20,16 @@ from helirobust.robust.mu import stability_sampling
 from helirobust.robust.norms import hinf_norm
 from helirobust.robust.structure import Block, BlockStructure
 
+from design_helpers import quick_hover_design
+
 M0 = 8.2   # X-Cell 60 mass, kg (heli/airframes/xcell60.toml)
 R = 0.2    # mass range of the analysis, m = m0 (1 + 0.2 delta)
 
 
 @pytest.fixture(scope="module")
 def design(tmp_path_factory):
-    """The shipped hover design, continuous only and with a coarse gamma bisection (a quick synthesis)."""
-    data = load_design_config("hover").to_dict()
-    del data["synthesis"]["sample_time_s"]
-    data["synthesis"]["rtol"] = 1e-2
-    cfg = parse_design_config(data, source=str(DESIGN_DIR / "hover.toml"), base_dir=DESIGN_DIR, default_name="hover")
-    out = tmp_path_factory.mktemp("design") / "hover"
-    write_design(run_design(cfg), out)
-    return load_design(out)
+    """The shipped hover design, continuous only and with a coarse gamma search (a quick synthesis)."""
+    return load_design(quick_hover_design(tmp_path_factory.mktemp("design") / "hover"))
 
 
 @pytest.fixture(scope="module")

@@ -181,7 +181,8 @@ def test_family_and_unit_step_tables():
     assert list(tabs) == ["delta=-1", "delta=0", "delta=1"]
     # gain 0.8 / 1.2: wn = sqrt(kp g), zeta = kd g / (2 wn); overshoot closed form
     for label, g in (("delta=-1", 0.8), ("delta=1", 1.2)):
-        wn, z = math.sqrt(KP * g), KD * g / (2 * math.sqrt(KP * g))
+        wn = math.sqrt(KP * g)
+        z = KD * g / (2 * wn)
         assert tabs[label]["pitch", "theta", 0].values()["overshoot_pct"] == pytest.approx(
             100 * math.exp(-math.pi * z / math.sqrt(1 - z * z)), abs=0.05)
     fj = HM.family_metrics_json(fam)

@@ -1,0 +1,58 @@
+"""The textbook design file shared by the design tests (imported as a plain module: tests/ is on sys.path).
+
+Skogestad & Postlethwaite, Multivariable Feedback Control, 2nd ed., Example 2.11: G = 200/((10 s + 1)
+(0.05 s + 1)^2), W1 = (s/1.5 + 10)/(s + 1e-3) (the paper form, M = 1.5, w0 = 10, A = 1e-4), W2 = 1; gamma = 1.37.
+"""
+
+from __future__ import annotations
+
+import json
+
+import control
+
+from helirobust.heli.design import plant_to_dict
+
+SP_DESIGN = """
+name = "sp-2-11"
+description = "Skogestad and Postlethwaite, Example 2.11"
+[plant]
+file = "plant.json"
+[tracking]
+tracked = ["y"]
+[weights.S]
+form = "paper"
+M = 1.5
+w0 = 10.0
+A = 1e-4
+[weights.KS]
+form = "constant"
+gain = 1.0
+"""
+
+
+def sp_plant_dict() -> dict:
+    """The Example 2.11 plant as a plant-file dict (with extra keys, which the loader ignores)."""
+    G = control.ss(control.tf(200, [1]) * control.tf(1, [10, 1]) * control.tf(1, [0.05, 1]) ** 2)
+    d = plant_to_dict(control.ss(G.A, G.B, G.C, G.D, inputs=["u"], outputs=["y"], states=["x0", "x1", "x2"]))
+    d.update({"name": "sp_2_11", "eigenvalues": "ignored", "trim": None})
+    return d
+
+
+def write_sp(folder, extra: str = ""):
+    """Write plant.json and sp.toml (the design text plus ``extra`` TOML) into ``folder``; returns sp.toml."""
+    (folder / "plant.json").write_text(json.dumps(sp_plant_dict()))
+    (folder / "sp.toml").write_text(SP_DESIGN + extra)
+    return folder / "sp.toml"
+
+
+def quick_hover_design(folder):
+    """Write the shipped hover design, continuous only and with a coarse gamma search (``rtol = 1e-2``, a quick
+    synthesis), into ``folder``; returns the folder."""
+    from helirobust.heli.design import DESIGN_DIR, load_design_config, parse_design_config, run_design, write_design
+
+    data = load_design_config("hover").to_dict()
+    del data["synthesis"]["sample_time_s"]
+    data["synthesis"]["rtol"] = 1e-2
+    cfg = parse_design_config(data, source=str(DESIGN_DIR / "hover.toml"), base_dir=DESIGN_DIR, default_name="hover")
+    write_design(run_design(cfg), folder)
+    return folder
