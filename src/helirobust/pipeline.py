@@ -1473,7 +1473,7 @@ def _section_uncertainty(ctx: _Run):
 
     u: _UncertaintyStage = ctx.data["uncertainty"]
     r = ctx.options.mass_range
-    nom, fam, ll = u.numbers["nominal"], u.numbers["family"], u.numbers["lat_long"]
+    nom = u.numbers["nominal"]
     modes = [m for m in _modes(ctx.data["model"].hover.eigenvalues()) if m["im"] > 1e-12]
 
     def nearest(w: float) -> str:   # the lightly damped mode a resonance peak belongs to
@@ -1589,7 +1589,7 @@ def _section_design(ctx: _Run):
         act = af.actuators if af is not None else None
         servo = "" if act is None else (f", {'below' if cut < act.servo_wn else 'above'} the "
                                         f"{_fmt(act.servo_wn)} rad/s servos")
-        cut_claim = Claim(f"The loop cut-off frequency is 60.78 rad/s (40.47 dB) with a phase of 190.02 rad",
+        cut_claim = Claim("The loop cut-off frequency is 60.78 rad/s (40.47 dB) with a phase of 190.02 rad",
                           Status.of(bool(math.isfinite(cut) and abs(cut / _PAPER_CUTOFF_RAD_S - 1) <= _CUTOFF_RTOL)),
                           f"our loop crosses over at {_fmt(cut)} rad/s{servo}; loop-at-a-time "
                           "phase margins " + ", ".join(f"{_fmt(x.phase_margin_deg)}° at {x.channel}"

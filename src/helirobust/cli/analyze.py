@@ -109,7 +109,7 @@ def _fmt(x, spec: str = ".3g") -> str:
 
 
 def _print_summary(s: dict) -> None:
-    mu, scan = s["mu"], s["exact_scan"]
+    mu = s["mu"]
     print(f"design {s['design']}: mu peak {_fmt(mu['peak_upper'], '.4g')} (lower bound {_fmt(mu['peak_lower'], '.4g')})"
           f" at {_fmt(mu['peak_frequency_rad_s'])} rad/s; robust stability margin "
           f"{_fmt(s['robust_stability_margin_pct'], '.1f')} % of mass (exact scan "

@@ -205,7 +205,7 @@ def lqi(G: control.StateSpace, tracked: Sequence[str], *, measured: Sequence[str
         If a Riccati equation has no stabilizing solution.
     """
     A, B, C, D = _abcd(G)
-    n, m, p = A.shape[0], B.shape[1], C.shape[0]
+    n, m = A.shape[0], B.shape[1]
     states, inputs, outputs = list(G.state_labels), list(G.input_labels), list(G.output_labels)
     tracked = list(tracked)
     if not tracked:
@@ -322,7 +322,7 @@ def tracking_closed_loop(G: control.StateSpace, design: LQIResult) -> control.St
 
     A, B, C, D = _abcd(G)
     Ac, Bc, Cc, Dc = _abcd(design.controller)
-    n, m = A.shape[0], B.shape[1]
+    m = B.shape[1]
     outputs = list(G.output_labels)
     im = _select(outputs, design.measured, "design.measured", "output")
     nz = len(design.tracked)

@@ -276,7 +276,7 @@ def coprime_factor_reduction(K, order: int) -> ReductionResult:
         ``error_bound`` bounds ``||[N~ - N~_r, M~ - M~_r]||_inf``; ``reduced_factors`` holds ``[N~_r M~_r]``.
     """
     A, B, C, D = _abcd(K)
-    n, m, p = A.shape[0], B.shape[1], C.shape[0]
+    n, m = A.shape[0], B.shape[1]
     order = _check_order(order, n)
     F = normalized_coprime_factors(K)
     Af, Bf, Cf, Df = _abcd(F)
