@@ -164,6 +164,12 @@ def _new_figure(height_in: float, width_in: float = FIG_WIDTH_IN) -> Figure:
     return fig
 
 
+def _single_axes(height_in: float) -> tuple[Figure, Axes]:
+    """A full-width figure ``height_in`` inches high with one axes."""
+    fig = _new_figure(height_in)
+    return fig, fig.add_subplot()
+
+
 _GREEK = {
     "alpha", "beta", "gamma", "delta", "epsilon", "zeta", "eta", "theta", "iota", "kappa", "lambda", "mu",
     "nu", "xi", "pi", "rho", "sigma", "tau", "upsilon", "phi", "chi", "psi", "omega",
@@ -480,6 +486,14 @@ def _legend(ax_or_fig, handles: list, labels: list, **kwargs) -> None:
         ax_or_fig.legend(list(seen.values()), list(seen.keys()), **kwargs)
 
 
+def _title_and_legend(ax: Axes, title: str | None, loc: str) -> None:
+    """Set the axes title (when given), then the legend of the axes' labelled artists at ``loc``."""
+    if title:
+        ax.set_title(title)
+    h, lab = ax.get_legend_handles_labels()
+    _legend(ax, h, lab, loc=loc)
+
+
 def _freq_text(w: float) -> str:
     return rf"$\omega$ = {_fmt(w)} rad/s"
 
@@ -506,6 +520,24 @@ def _draw_markers(ax: Axes, markers: Sequence[FrequencyMarker], *, db: bool) -> 
 _SIGMA_KINDS = ("response", "bound", "scaled_bound", "nominal")
 _SIGMA_YLABEL = "singular value (dB)"
 _FREQ_XLABEL = r"frequency $\omega$ (rad/s)"
+
+
+def _sigma_axes(ax: Axes, curves: Sequence[SigmaCurve], field_name: str, markers: Sequence[FrequencyMarker],
+                ylabel: str, grids: Sequence[np.ndarray], ylim: tuple[float, float] | None, title: str | None) -> None:
+    """Draw ``curves`` and ``markers``, then the log frequency axis, labels, limits (from ``grids`` and the
+    curves' frequencies) and title of a singular-value plot."""
+    counter = [0]
+    for i, c in enumerate(curves):
+        _draw_sigma_curve(ax, c, counter, f"{field_name}[{i}]")
+    _draw_markers(ax, markers, db=True)
+    _log_grid(ax)
+    ax.set_xlabel(_FREQ_XLABEL)
+    ax.set_ylabel(ylabel)
+    _set_xlim_from(ax, list(grids) + [np.asarray(c.frequency, float) for c in curves])
+    if ylim is not None:
+        ax.set_ylim(*ylim)
+    if title:
+        ax.set_title(title)
 
 
 def _draw_sigma_curve(ax: Axes, curve: SigmaCurve, color_iter: list[int], field_name: str) -> None:
@@ -558,22 +590,9 @@ def plot_singular_values(curves: Sequence[SigmaCurve], *, markers: Sequence[Freq
     """
     if not curves:
         raise PlotError("curves", "nothing to plot: pass at least one SigmaCurve")
-    fig = _new_figure(height_in)
-    ax = fig.add_subplot()
-    counter = [0]
-    for i, c in enumerate(curves):
-        _draw_sigma_curve(ax, c, counter, f"curves[{i}]")
-    _draw_markers(ax, markers, db=True)
-    _log_grid(ax)
-    ax.set_xlabel(_FREQ_XLABEL)
-    ax.set_ylabel(ylabel)
-    _set_xlim_from(ax, [np.asarray(c.frequency, float) for c in curves])
-    if ylim is not None:
-        ax.set_ylim(*ylim)
-    if title:
-        ax.set_title(title)
-    h, lab = ax.get_legend_handles_labels()
-    _legend(ax, h, lab, loc=legend_loc)
+    fig, ax = _single_axes(height_in)
+    _sigma_axes(ax, curves, "curves", markers, ylabel, [], ylim, None)
+    _title_and_legend(ax, title, legend_loc)
     return fig
 
 
@@ -651,8 +670,7 @@ def plot_sigma_family(frequency, family, *, parameter=None, parameter_label: str
         raise PlotError("family", "contains NaN; every member needs singular values at every frequency")
     m = fam.shape[0]
     colors, sm = _family_colors(parameter, m, cmap, "parameter")
-    fig = _new_figure(height_in)
-    ax = fig.add_subplot()
+    fig, ax = _single_axes(height_in)
     db = to_db(-np.sort(-fam, axis=2))
     thin = 0.8 if m <= 25 else 0.55
     for i in range(m):
@@ -666,18 +684,7 @@ def plot_sigma_family(frequency, family, *, parameter=None, parameter_label: str
         for j in range(ndb.shape[1]):
             ax.plot(w, ndb[:, j], color="black", linewidth=1.9 if j == 0 else 1.3, zorder=4,
                     label=nominal_label if j == 0 else "_")
-    counter = [0]
-    for i, c in enumerate(bounds):
-        _draw_sigma_curve(ax, c, counter, f"bounds[{i}]")
-    _draw_markers(ax, markers, db=True)
-    _log_grid(ax)
-    ax.set_xlabel(_FREQ_XLABEL)
-    ax.set_ylabel(ylabel)
-    _set_xlim_from(ax, [w] + [np.asarray(b.frequency, float) for b in bounds])
-    if ylim is not None:
-        ax.set_ylim(*ylim)
-    if title:
-        ax.set_title(title)
+    _sigma_axes(ax, bounds, "bounds", markers, ylabel, [w], ylim, title)
     h, lab = ax.get_legend_handles_labels()
     if sm is not None:
         # The legend shows the family with a colour that stands for the whole colour map.
@@ -738,6 +745,20 @@ def _draw_events(axes: Sequence[Axes], events: Sequence[TimeEvent]) -> None:
                        linewidth=1.2 if ev.kind == "disturbance" else 0.9, alpha=0.9, zorder=1.5, label=ev.label)
 
 
+def _checked_traces(traces: Sequence[Trace]) -> list[np.ndarray]:
+    """The checked time vector of each trace (at least one)."""
+    if not traces:
+        raise PlotError("traces", "nothing to plot: pass at least one Trace")
+    return [_check_trace(tr, f"traces[{i}]") for i, tr in enumerate(traces)]
+
+
+def _label_panel(ax: Axes, channel: Channel) -> None:
+    """Y label (symbol and unit) and, when the channel has one, the description as the panel title."""
+    ax.set_ylabel(channel.axis_label())
+    if channel.description:
+        ax.set_title(channel.description, loc="left")
+
+
 def _channel_axes(fig: Figure, channels: Sequence[Channel], ncols: int) -> list[Axes]:
     if not channels:
         raise PlotError("channels", "nothing to plot: pass at least one Channel")
@@ -747,20 +768,41 @@ def _channel_axes(fig: Figure, channels: Sequence[Channel], ncols: int) -> list[
         raise PlotError("channels", f"duplicate channel names {dup}")
     axes = _grid_axes(fig, len(channels), ncols)
     for ax, ch in zip(axes, channels):
-        ax.set_ylabel(ch.axis_label())
-        if ch.description:
-            ax.set_title(ch.description, loc="left")
+        _label_panel(ax, ch)
     return axes
+
+
+def _time_figure(channels: Sequence[Channel], ncols: int, height_in: float | None,
+                 events: Sequence[TimeEvent]) -> tuple[Figure, list[Axes]]:
+    """A figure with one panel per channel (``height_in``, by default from the rows) and the events marked."""
+    fig = _new_figure(height_in or _time_height(len(channels), ncols))
+    axes = _channel_axes(fig, channels, ncols)
+    _draw_events(axes, events)
+    return fig, axes
+
+
+def _plot_trace(axes: Sequence[Axes], channels: Sequence[Channel], trace: Trace, t: np.ndarray, **style) -> None:
+    """Draw ``trace`` against ``t`` in the panel of each channel it has a signal for."""
+    for ax, ch in zip(axes, channels):
+        if ch.name in trace.values:
+            ax.plot(t, np.asarray(trace.values[ch.name], float), **style)
+
+
+def _finish_time_axes(fig: Figure, axes: Sequence[Axes], channels: Sequence[Channel], reference: Trace | None,
+                      times: Sequence[np.ndarray], xlim: tuple[float, float] | None, title: str | None) -> None:
+    """Draw the reference, set the time limits (by default those of all traces) and the figure title."""
+    _draw_reference(axes, channels, reference)
+    for ax in axes:
+        ax.set_xlim(*(xlim or (min(t[0] for t in times), max(t[-1] for t in times))))
+    if title:
+        fig.suptitle(title)
 
 
 def _draw_reference(axes: Sequence[Axes], channels: Sequence[Channel], reference: Trace | None) -> None:
     if reference is None:
         return
-    t = _check_trace(reference, "reference")
-    for ax, ch in zip(axes, channels):
-        if ch.name in reference.values:
-            ax.plot(t, np.asarray(reference.values[ch.name], float), color="black", linestyle="--", linewidth=1.1,
-                    zorder=4, label=reference.label)
+    _plot_trace(axes, channels, reference, _check_trace(reference, "reference"), color="black", linestyle="--",
+                linewidth=1.1, zorder=4, label=reference.label)
 
 
 def _figure_legend(fig: Figure, axes: Sequence[Axes], ncol_max: int = 5,
@@ -812,27 +854,16 @@ def plot_time_histories(channels: Sequence[Channel], traces: Sequence[Trace], *,
     -------
     matplotlib.figure.Figure
     """
-    if not traces:
-        raise PlotError("traces", "nothing to plot: pass at least one Trace")
-    times = [_check_trace(tr, f"traces[{i}]") for i, tr in enumerate(traces)]
+    times = _checked_traces(traces)
     for ch in channels:
         if not any(ch.name in tr.values for tr in traces):
             raise PlotError("channels", f"no trace has a signal named {ch.name!r}; "
                                         f"available: {sorted({k for tr in traces for k in tr.values})}")
-    fig = _new_figure(height_in or _time_height(len(channels), ncols))
-    axes = _channel_axes(fig, channels, ncols)
-    _draw_events(axes, events)
+    fig, axes = _time_figure(channels, ncols, height_in, events)
     for k, (tr, t) in enumerate(zip(traces, times)):
-        color = PALETTE[k % len(PALETTE)]
-        for ax, ch in zip(axes, channels):
-            if ch.name in tr.values:
-                ax.plot(t, np.asarray(tr.values[ch.name], float), color=color, linewidth=1.3 if k == 0 else 1.1,
-                        zorder=3 + 0.1 * k, label=tr.label)
-    _draw_reference(axes, channels, reference)
-    for ax in axes:
-        ax.set_xlim(*(xlim or (min(t[0] for t in times), max(t[-1] for t in times))))
-    if title:
-        fig.suptitle(title)
+        _plot_trace(axes, channels, tr, t, color=PALETTE[k % len(PALETTE)], linewidth=1.3 if k == 0 else 1.1,
+                    zorder=3 + 0.1 * k, label=tr.label)
+    _finish_time_axes(fig, axes, channels, reference, times, xlim, title)
     _figure_legend(fig, axes)
     return fig
 
@@ -864,38 +895,26 @@ def plot_time_family(channels: Sequence[Channel], traces: Sequence[Trace], *, pa
     -------
     matplotlib.figure.Figure
     """
-    if not traces:
-        raise PlotError("traces", "nothing to plot: pass at least one Trace")
-    times = [_check_trace(tr, f"traces[{i}]") for i, tr in enumerate(traces)]
+    times = _checked_traces(traces)
     if nominal_index is not None and not 0 <= nominal_index < len(traces):
         raise PlotError("nominal_index", f"must index one of the {len(traces)} traces, got {nominal_index}")
     for ch in channels:
         if not any(ch.name in tr.values for tr in traces):
             raise PlotError("channels", f"no trace has a signal named {ch.name!r}")
     colors, sm = _family_colors(parameter, len(traces), cmap, "parameter")
-    fig = _new_figure(height_in or _time_height(len(channels), ncols))
-    axes = _channel_axes(fig, channels, ncols)
-    _draw_events(axes, events)
+    fig, axes = _time_figure(channels, ncols, height_in, events)
     m = len(traces)
     for k, (tr, t) in enumerate(zip(traces, times)):
         if k == nominal_index:
             continue
-        for ax, ch in zip(axes, channels):
-            if ch.name in tr.values:
-                ax.plot(t, np.asarray(tr.values[ch.name], float), color=colors[k], linewidth=0.9 if m <= 25 else 0.6,
-                        alpha=0.9 if sm is not None else 0.6, zorder=2,
-                        label=f"family ({m} runs)" if k == (0 if nominal_index != 0 else 1) else "_")
+        _plot_trace(axes, channels, tr, t, color=colors[k], linewidth=0.9 if m <= 25 else 0.6,
+                    alpha=0.9 if sm is not None else 0.6, zorder=2,
+                    label=f"family ({m} runs)" if k == (0 if nominal_index != 0 else 1) else "_")
     if nominal_index is not None:
-        tr, t = traces[nominal_index], times[nominal_index]
-        for ax, ch in zip(axes, channels):
-            if ch.name in tr.values:
-                ax.plot(t, np.asarray(tr.values[ch.name], float), color="black", linewidth=1.5, zorder=3.5,
-                        label=tr.label)
-    _draw_reference(axes, channels, reference)
-    for ax in axes:
-        ax.set_xlim(*(xlim or (min(t[0] for t in times), max(t[-1] for t in times))))
-    if title:
-        fig.suptitle(title)
+        tr = traces[nominal_index]
+        _plot_trace(axes, channels, tr, times[nominal_index], color="black", linewidth=1.5, zorder=3.5,
+                    label=tr.label)
+    _finish_time_axes(fig, axes, channels, reference, times, xlim, title)
     overrides = None
     if sm is not None:
         # The legend entry of the coloured family uses the colour of its middle member.
@@ -966,9 +985,7 @@ def plot_step_responses(panels: Sequence[StepPanel], *, title: str | None = None
                     multialignment="left",
                     bbox=dict(boxstyle="round,pad=0.35", facecolor="white", edgecolor="#bbbbbb", alpha=0.92),
                     zorder=6)
-        ax.set_ylabel(pnl.channel.axis_label())
-        if pnl.channel.description:
-            ax.set_title(pnl.channel.description, loc="left")
+        _label_panel(ax, pnl.channel)
         ax.set_xlim(t[0], t[-1])
     if title:
         fig.suptitle(title)
@@ -1022,8 +1039,7 @@ def plot_mu(frequency, upper, lower=None, *, title: str | None = None, label: st
             k = int(np.argmax(lo - up))
             raise PlotError("lower", f"exceeds the upper bound at {w[k]:.4g} rad/s ({lo[k]:.6g} > {up[k]:.6g}); "
                                      "the bounds are inconsistent")
-    fig = _new_figure(height_in)
-    ax = fig.add_subplot()
+    fig, ax = _single_axes(height_in)
     ax.plot(w, up, color=PALETTE[0], linewidth=1.6, label=f"{label} upper bound", zorder=3)
     if lo is not None:
         ax.plot(w, lo, color=PALETTE[1], linewidth=1.3, linestyle="--", label=f"{label} lower bound", zorder=3)
@@ -1051,10 +1067,7 @@ def plot_mu(frequency, upper, lower=None, *, title: str | None = None, label: st
     ax.set_xlim(w[0], w[-1])
     ax.set_xlabel(_FREQ_XLABEL)
     ax.set_ylabel(label)
-    if title:
-        ax.set_title(title)
-    h, lab = ax.get_legend_handles_labels()
-    _legend(ax, h, lab, loc="upper right" if peak_left else "upper left")
+    _title_and_legend(ax, title, "upper right" if peak_left else "upper left")
     return fig
 
 
@@ -1134,10 +1147,7 @@ def plot_bode(frequency, loops: Sequence[LoopResponse], *, title: str | None = N
     ax_p.set_ylabel("phase (deg)")
     ax_p.set_xlabel(_FREQ_XLABEL)
     ax_m.tick_params(labelbottom=False)
-    if title:
-        ax_m.set_title(title)
-    h, lab = ax_m.get_legend_handles_labels()
-    _legend(ax_m, h, lab, loc="best")
+    _title_and_legend(ax_m, title, "best")
     return fig
 
 
@@ -1180,8 +1190,7 @@ def plot_histogram(values, *, label: str, unit: str = "", spec: SpecLimit | None
     if fin.size == 0:
         raise PlotError("values", "no finite sample to draw")
     edges = np.histogram_bin_edges(fin, bins=bins)
-    fig = _new_figure(height_in)
-    ax = fig.add_subplot()
+    fig, ax = _single_axes(height_in)
     if spec is not None:
         ok = spec.passes(fin)
         ax.hist([fin[ok], fin[~ok]], bins=edges, stacked=True, color=[_PASS_COLOR, _FAIL_COLOR],
@@ -1203,10 +1212,7 @@ def plot_histogram(values, *, label: str, unit: str = "", spec: SpecLimit | None
     ax.set_ylabel("number of samples")
     ax.grid(True, axis="y")
     ax.grid(False, axis="x")
-    if title:
-        ax.set_title(title)
-    h, lab = ax.get_legend_handles_labels()
-    _legend(ax, h, lab, loc="upper right")
+    _title_and_legend(ax, title, "upper right")
     return fig
 
 
@@ -1246,8 +1252,7 @@ def plot_scatter(x, y, *, xlabel: str, ylabel: str, xunit: str = "", yunit: str 
             raise PlotError("passed", f"expected a bool array of shape {xv.shape}, got {pm.dtype} {pm.shape}")
         ok_mask = pm
     fin = np.isfinite(yv)
-    fig = _new_figure(height_in)
-    ax = fig.add_subplot()
+    fig, ax = _single_axes(height_in)
     sel = fin & ok_mask
     ax.scatter(xv[sel], yv[sel], s=14, color=PALETTE[0], alpha=0.8, linewidths=0,
                label=f"meets specs ({int(sel.sum())})" if passed is not None else f"samples ({int(sel.sum())})")
@@ -1269,10 +1274,7 @@ def plot_scatter(x, y, *, xlabel: str, ylabel: str, xunit: str = "", yunit: str 
                 ha="left", va="top", fontsize=8)
     ax.set_xlabel(_axis_label(xlabel, xunit))
     ax.set_ylabel(_axis_label(ylabel, yunit))
-    if title:
-        ax.set_title(title)
-    h, lab = ax.get_legend_handles_labels()
-    _legend(ax, h, lab, loc="best")
+    _title_and_legend(ax, title, "best")
     return fig
 
 
@@ -1313,8 +1315,7 @@ def plot_pareto(nominal, worst_case, *, on_front, xlabel: str = "nominal cost", 
     fin = np.isfinite(xv) & np.isfinite(yv)
     if np.any(front & ~fin):
         raise PlotError("on_front", "marks a non-finite point as on the front")
-    fig = _new_figure(height_in)
-    ax = fig.add_subplot()
+    fig, ax = _single_axes(height_in)
     dom = fin & ~front
     ax.scatter(xv[dom], yv[dom], s=16, color="#9aa5b1", linewidths=0, label=f"dominated ({int(dom.sum())})")
     idx = np.flatnonzero(front)
@@ -1337,10 +1338,7 @@ def plot_pareto(nominal, worst_case, *, on_front, xlabel: str = "nominal cost", 
                 transform=ax.transAxes, ha="right", va="top", fontsize=8)
     ax.set_xlabel(_axis_label(xlabel, xunit))
     ax.set_ylabel(_axis_label(ylabel, yunit))
-    if title:
-        ax.set_title(title)
-    h, lab = ax.get_legend_handles_labels()
-    _legend(ax, h, lab, loc="best")
+    _title_and_legend(ax, title, "best")
     return fig
 
 
@@ -1391,8 +1389,7 @@ def plot_reduction(orders, series: Mapping[str, np.ndarray], *, ylabel: str, uni
         raise PlotError("orders", "controller orders must be integers")
     if not series:
         raise PlotError("series", "nothing to plot: pass at least one series")
-    fig = _new_figure(height_in)
-    ax = fig.add_subplot()
+    fig, ax = _single_axes(height_in)
     markers = ("o", "s", "^", "D", "v")
 
     def draw(axis: Axes, data: Mapping[str, np.ndarray], offset: int, field_name: str, style: str):
@@ -1472,8 +1469,7 @@ def plot_bars(categories: Sequence[str], series: Mapping[str, np.ndarray], *, yl
         raise PlotError("categories", "nothing to plot: pass at least one category")
     if not series:
         raise PlotError("series", "nothing to plot: pass at least one series")
-    fig = _new_figure(height_in)
-    ax = fig.add_subplot()
+    fig, ax = _single_axes(height_in)
     n = len(series)
     width = 0.8 / n
     x = np.arange(len(cats))
@@ -1495,10 +1491,7 @@ def plot_bars(categories: Sequence[str], series: Mapping[str, np.ndarray], *, yl
     ax.set_ylabel(_axis_label(ylabel, unit))
     ax.grid(False, axis="x")
     ax.margins(y=0.12)
-    if title:
-        ax.set_title(title)
-    h, lab = ax.get_legend_handles_labels()
-    _legend(ax, h, lab, loc="best")
+    _title_and_legend(ax, title, "best")
     return fig
 
 

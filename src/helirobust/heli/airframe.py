@@ -29,7 +29,7 @@ import tomllib
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from typing import Any, ClassVar, Mapping
+from typing import Any, ClassVar, Iterable, Mapping
 
 import numpy as np
 
@@ -302,10 +302,15 @@ _KIND_BLOCKS = {"nonlinear": NONLINEAR_BLOCKS, "linear": LINEAR_BLOCKS}
 VECTOR_BLOCKS: tuple[str, ...] = (
     "mass", "inertia", "main_rotor", "flapping", "tail_rotor", "vertical_fin", "horizontal_stabilizer", "fuselage",
 )
+
+
+def _dotted_names(blocks: tuple[str, ...]) -> tuple[str, ...]:
+    """``"block.field"`` of every field of ``blocks``, in block and then field order."""
+    return tuple(f"{b}.{f.name}" for b in blocks for f in dataclasses.fields(_BLOCK_TYPES[b]))
+
+
 #: Dotted names of the entries of the parameter vector, in order.
-VECTOR_FIELDS: tuple[str, ...] = tuple(
-    f"{b}.{f.name}" for b in VECTOR_BLOCKS for f in dataclasses.fields(_BLOCK_TYPES[b])
-)
+VECTOR_FIELDS: tuple[str, ...] = _dotted_names(VECTOR_BLOCKS)
 #: Position of each dotted name in the parameter vector.
 VECTOR_INDEX: dict[str, int] = {n: i for i, n in enumerate(VECTOR_FIELDS)}
 #: Version of the vector layout. The compiled model checks it at import (its on-disk numba cache cannot see
@@ -378,7 +383,7 @@ class Airframe:
 
     def parameter_names(self) -> tuple[str, ...]:
         """Dotted names of every numeric parameter of this airframe, in file order."""
-        return tuple(f"{b}.{f.name}" for b in self.blocks() for f in dataclasses.fields(_BLOCK_TYPES[b]))
+        return _dotted_names(self.blocks())
 
     def parameter_info(self, name: str) -> dict[str, str]:
         """Unit, description and constraint of a parameter."""
@@ -416,18 +421,17 @@ class Airframe:
             Unknown name, non-numeric or non-finite value, a value outside the field's range, or a
             cross-field constraint broken (e.g. ``I_xz^2 >= I_xx I_zz``).
         """
-        block, fname = self._split(name)
-        spec = self.parameter_info(name)
-        v = _check_number(name, value, spec["constraint"], self.name)
-        new_block = dataclasses.replace(getattr(self, block), **{fname: v})
-        _check_block(block, new_block, self.name)
-        return dataclasses.replace(self, **{block: new_block})
+        return self._with_values([(name, value)])
 
     def with_parameters(self, values: Mapping[str, float]) -> "Airframe":
         """A copy with several parameters changed (each validated, then cross-checked per block)."""
+        return self._with_values(values.items())
+
+    def _with_values(self, items: Iterable[tuple[str, float]]) -> "Airframe":
+        """A copy with the ``(name, value)`` pairs ``items`` set: each value checked, then each changed block."""
         out = self
         changed: dict[str, dict[str, float]] = {}
-        for name, value in values.items():
+        for name, value in items:
             block, fname = out._split(name)
             changed.setdefault(block, {})[fname] = _check_number(name, value, out.parameter_info(name)["constraint"],
                                                                  self.name)

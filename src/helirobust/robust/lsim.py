@@ -323,6 +323,24 @@ def _bound(divergence_bound) -> float:
     return b
 
 
+def _check_discrete(isdtime: bool, sys_dt, dt: float, foh: bool) -> None:
+    """Check that a discrete-time model (``isdtime``) is asked for no hold and sampled at the grid step ``dt`` (s)."""
+    if isdtime:
+        if foh:
+            raise UnsupportedError("method", "a discrete-time model has no hold to choose; use method='zoh'")
+        _system_dt(sys_dt, dt)
+
+
+def _grid(t, method: str, divergence_bound, isdtime: bool, sys_dt) -> tuple[np.ndarray, float, bool, float]:
+    """Validated time grid ``t`` (s), its step (s), whether the hold is first-order, and the divergence bound."""
+    t = np.asarray(t, dtype=float)
+    dt = time_step(t)
+    foh = _method(method)
+    bound = _bound(divergence_bound)
+    _check_discrete(isdtime, sys_dt, dt, foh)
+    return t, dt, foh, bound
+
+
 # --------------------------------------------------------------------------------------------------------------
 # Discretization of one system (reference implementation, scipy's Pade expm)
 # --------------------------------------------------------------------------------------------------------------
@@ -937,7 +955,35 @@ def _choose_block(n: int, m: int, ny: int, nt: int, foh: bool, keep_states: bool
 
 
 @dataclass(frozen=True)
-class LsimResult:
+class _Histories:
+    """Histories and signal names shared by :class:`LsimResult` and :class:`BatchLsimResult` (see theirs)."""
+
+    t: np.ndarray
+    y: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    output_names: tuple[str, ...]
+    state_names: tuple[str, ...]
+    input_names: tuple[str, ...]
+
+    @property
+    def outputs(self) -> NamedSignals:
+        return NamedSignals(self.output_names, self.y)
+
+    @property
+    def states(self) -> NamedSignals:
+        return NamedSignals(self.state_names, self.x)
+
+    def output(self, name: str) -> np.ndarray:
+        """History of output ``name``: shape (nv,) for one run, (N, nt) for a batch."""
+        return self.outputs[name]
+
+    def state(self, name: str) -> np.ndarray:
+        return self.states[name]
+
+
+@dataclass(frozen=True)
+class LsimResult(_Histories):
     """Histories of one linear simulation.
 
     Arrays end at the last valid sample: for a run that diverged, at the first sample whose state norm exceeded
@@ -966,13 +1012,6 @@ class LsimResult:
     divergence_bound : float
     """
 
-    t: np.ndarray
-    y: np.ndarray
-    x: np.ndarray
-    u: np.ndarray
-    output_names: tuple[str, ...]
-    state_names: tuple[str, ...]
-    input_names: tuple[str, ...]
     status: ExitStatus
     reason: str
     dt: float
@@ -990,22 +1029,8 @@ class LsimResult:
         return float(self.t[-1])
 
     @property
-    def outputs(self) -> NamedSignals:
-        return NamedSignals(self.output_names, self.y)
-
-    @property
-    def states(self) -> NamedSignals:
-        return NamedSignals(self.state_names, self.x)
-
-    @property
     def inputs(self) -> NamedSignals:
         return NamedSignals(self.input_names, self.u)
-
-    def output(self, name: str) -> np.ndarray:
-        return self.outputs[name]
-
-    def state(self, name: str) -> np.ndarray:
-        return self.states[name]
 
     def input(self, name: str) -> np.ndarray:
         return self.inputs[name]
@@ -1146,35 +1171,17 @@ def simulate(sys, t, U=None, x0=None, *, method: Method = "zoh", outputs: Sequen
         For a bad grid, input shape, non-finite input or initial state, or unknown signal names.
     """
     sys = _as_statespace(sys)
-    t = np.asarray(t, dtype=float)
-    dt = time_step(t)
-    foh = _method(method)
-    bound = _bound(divergence_bound)
+    t, dt, foh, bound = _grid(t, method, divergence_bound, sys.isdtime(), sys.dt)
     states, inputs, outs = _names(sys)
-    nt = t.size
-    if sys.isdtime():
-        if foh:
-            raise UnsupportedError("method", "a discrete-time model has no hold to choose; use method='zoh'")
-        _system_dt(sys.dt, dt)
     batch = StateSpaceBatch(np.asarray(sys.A, float)[None], np.asarray(sys.B, float)[None],
                             np.asarray(sys.C, float)[None], np.asarray(sys.D, float)[None],
                             dt=0.0 if sys.isctime() else (dt if sys.dt is True else float(sys.dt)),
                             state_names=states, input_names=inputs, output_names=outs)
-    res = _simulate_chunk(batch, t, dt, _input_array(U, nt, batch.ninputs, None),
-                          _x0_array(x0, batch.nstates, None, bound), foh, bound,
-                          _selection(outs, outputs, "outputs", True),
-                          _selection(states, keep_states, "keep_states", True), recursion, np.float64, 1)
-    y, x, status, stop, snorm = res
-    k = int(stop[0]) + 1
-    Uin = np.zeros((nt, batch.ninputs)) if U is None else np.asarray(U, dtype=float).reshape(nt, batch.ninputs)
-    code = int(status[0])
-    return LsimResult(
-        t=_readonly(t[:k].copy()), y=_readonly(y[0, :k]), x=_readonly(x[0, :k]), u=_readonly(Uin[:k].copy()),
-        output_names=tuple(outs[i] for i in _selection(outs, outputs, "outputs", True)),
-        state_names=tuple(states[i] for i in _selection(states, keep_states, "keep_states", True)),
-        input_names=inputs, status=ExitStatus.from_code(code),
-        reason=_reason(code, int(stop[0]), float(snorm[0]), float(t[0]), dt, nt, bound),
-        dt=dt, method="foh" if foh else "zoh", n_requested=nt, divergence_bound=bound)
+    plan = _plan(batch, t, dt, foh, bound, U, x0, outputs, keep_states, n_samples=None, chunk_size=1,
+                 dtype=np.float64)
+    y, x, status, stop, snorm = plan.run(slice(0, 1), recursion, 1)
+    # the one run's histories are copies of the grid and the inputs, never views of the caller's arrays
+    return plan.result(y, x, status, stop, snorm, t=t.copy(), u=plan.u_store.copy()).sample(0)
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -1311,10 +1318,8 @@ def _simulate_chunk(batch: StateSpaceBatch, t, dt, UT, X0, foh, bound, out_idx, 
     D = np.ascontiguousarray(batch.D[sl][:, out_idx, :])
     c, n, m = B.shape
     nt = t.size
+    _check_discrete(batch.isdtime, batch.dt, dt, foh)
     if batch.isdtime:
-        if foh:
-            raise UnsupportedError("method", "a discrete-time model has no hold to choose; use method='zoh'")
-        _system_dt(batch.dt, dt)
         P, Gn, Gx = A, B, np.zeros_like(B)
     elif n == 0:
         P, Gn, Gx = A, B, B
@@ -1354,7 +1359,7 @@ def _simulate_chunk(batch: StateSpaceBatch, t, dt, UT, X0, foh, bound, out_idx, 
 
 
 @dataclass(frozen=True)
-class BatchLsimResult:
+class BatchLsimResult(_Histories):
     """Histories of a batch of linear simulations on one time grid.
 
     Samples that stopped early (diverged, non-finite) hold NaN after their last valid sample
@@ -1390,13 +1395,6 @@ class BatchLsimResult:
         Estimate of the working memory of one chunk, beyond the result arrays (see :func:`batch_memory_bytes`).
     """
 
-    t: np.ndarray
-    y: np.ndarray
-    x: np.ndarray
-    u: np.ndarray
-    output_names: tuple[str, ...]
-    state_names: tuple[str, ...]
-    input_names: tuple[str, ...]
     status_codes: np.ndarray
     stop_index: np.ndarray
     stop_norm: np.ndarray
@@ -1441,21 +1439,6 @@ class BatchLsimResult:
     @property
     def reasons(self) -> tuple[str, ...]:
         return tuple(self.reason(i) for i in range(self.n_samples))
-
-    @property
-    def outputs(self) -> NamedSignals:
-        return NamedSignals(self.output_names, self.y)
-
-    @property
-    def states(self) -> NamedSignals:
-        return NamedSignals(self.state_names, self.x)
-
-    def output(self, name: str) -> np.ndarray:
-        """History of output ``name`` for every sample, shape (N, nt)."""
-        return self.outputs[name]
-
-    def state(self, name: str) -> np.ndarray:
-        return self.states[name]
 
     def sample(self, i: int) -> LsimResult:
         """Sample ``i`` as a single-run result (histories truncated at its stop)."""
@@ -1509,21 +1492,69 @@ def batch_memory_bytes(n_samples: int, nt: int, nstates: int, ninputs: int, nout
     return {"outputs": int(outputs), "workspace": int(workspace), "total": int(outputs + workspace)}
 
 
-def _prepare_batch(systems, t, U, x0, method, outputs, keep_states, divergence_bound, chunk_size, dtype):
-    batch = _as_batch(systems)
-    t = np.asarray(t, dtype=float)
-    dt = time_step(t)
-    foh = _method(method)
-    bound = _bound(divergence_bound)
-    if batch.isdtime:
-        if foh:
-            raise UnsupportedError("method", "a discrete-time model has no hold to choose; use method='zoh'")
-        _system_dt(batch.dt, dt)
-    N = len(batch)
-    UT = _input_array(U, t.size, batch.ninputs, N)
-    X0 = _x0_array(x0, batch.nstates, N, bound)
+@dataclass(frozen=True)
+class _Plan:
+    """Validated arguments of a simulation (:func:`_plan`): the models, the grid, the inputs and the kept signals."""
+
+    batch: StateSpaceBatch
+    t: np.ndarray
+    dt: float
+    foh: bool
+    bound: float
+    UT: _Inputs
+    X0: np.ndarray
+    out_idx: list[int]
+    x_idx: list[int]
+    chunk_size: int
+    dtype: np.dtype
+    u_store: np.ndarray
+
+    def chunks(self) -> Iterator[slice]:
+        """The samples of each chunk, in order."""
+        N = len(self.batch)
+        for start in range(0, N, self.chunk_size):
+            yield slice(start, min(N, start + self.chunk_size))
+
+    def run(self, sl: slice, recursion: str, threads: int, Y=None, X=None):
+        """:func:`_simulate_chunk` of the samples ``sl``."""
+        return _simulate_chunk(self.batch, self.t, self.dt, self.UT, self.X0, self.foh, self.bound, self.out_idx,
+                               self.x_idx, recursion, self.dtype, threads, sl, Y, X)
+
+    def block(self, recursion: str) -> int:
+        """Lifted block length :func:`_choose_block` picks for these models and this grid (1: direct)."""
+        return _choose_block(self.batch.nstates, self.batch.ninputs, len(self.out_idx), self.t.size, self.foh,
+                             len(self.x_idx) > 0, recursion)
+
+    def workspace(self, threads: int) -> int:
+        """Working memory of one chunk (bytes), from :func:`batch_memory_bytes`."""
+        return batch_memory_bytes(len(self.batch), self.t.size, self.batch.nstates, self.batch.ninputs,
+                                  len(self.out_idx), chunk_size=self.chunk_size, method="foh" if self.foh else "zoh",
+                                  kept_states=len(self.x_idx), per_sample_input=self.UT.per_sample is not None,
+                                  itemsize=self.dtype.itemsize, threads=threads)["workspace"]
+
+    def result(self, Y, X, status, stop, snorm, *, t, u, offset: int = 0, recursion_block: int = 1,
+               workspace_bytes: int = 0) -> BatchLsimResult:
+        """The :class:`BatchLsimResult` of histories ``Y``, ``X`` and statuses, on grid ``t`` with inputs ``u``."""
+        return BatchLsimResult(
+            t=_readonly(t), y=_readonly(Y), x=_readonly(X), u=_readonly(u),
+            output_names=tuple(self.batch.output_names[i] for i in self.out_idx),
+            state_names=tuple(self.batch.state_names[i] for i in self.x_idx), input_names=self.batch.input_names,
+            status_codes=_readonly(status), stop_index=_readonly(stop), stop_norm=_readonly(snorm), dt=self.dt,
+            method="foh" if self.foh else "zoh", divergence_bound=self.bound, offset=offset,
+            chunk_size=self.chunk_size, recursion_block=recursion_block, workspace_bytes=workspace_bytes)
+
+
+def _plan(batch: StateSpaceBatch, t: np.ndarray, dt: float, foh: bool, bound: float, U, x0, outputs, keep_states,
+          n_samples: int | None, chunk_size, dtype) -> _Plan:
+    """Check the inputs, initial states, kept signals, chunk size and storage type of a simulation of ``batch``.
+
+    ``n_samples`` is None for one system (:func:`simulate`: no per-sample arrays, all states kept by default)
+    and the batch size otherwise (no states kept by default).
+    """
+    UT = _input_array(U, t.size, batch.ninputs, n_samples)
+    X0 = _x0_array(x0, batch.nstates, n_samples, bound)
     out_idx = _selection(batch.output_names, outputs, "outputs", True)
-    x_idx = _selection(batch.state_names, keep_states, "keep_states", False)
+    x_idx = _selection(batch.state_names, keep_states, "keep_states", n_samples is None)
     chunk_size = int(chunk_size)
     if chunk_size < 1:
         raise InputError("chunk_size", f"must be a positive number of samples, got {chunk_size}")
@@ -1536,7 +1567,14 @@ def _prepare_batch(systems, t, U, x0, method, outputs, keep_states, divergence_b
         u_store = np.asarray(U, dtype=float)
         if u_store.ndim == 1:
             u_store = u_store[:, None]
-    return batch, t, dt, foh, bound, UT, X0, out_idx, x_idx, chunk_size, dtype, u_store
+    return _Plan(batch, t, dt, foh, bound, UT, X0, out_idx, x_idx, chunk_size, dtype, u_store)
+
+
+def _prepare_batch(systems, t, U, x0, method, outputs, keep_states, divergence_bound, chunk_size, dtype) -> _Plan:
+    """Check the arguments of :func:`simulate_batch` and :func:`iter_simulate_batch`."""
+    batch = _as_batch(systems)
+    t, dt, foh, bound = _grid(t, method, divergence_bound, batch.isdtime, batch.dt)
+    return _plan(batch, t, dt, foh, bound, U, x0, outputs, keep_states, len(batch), chunk_size, dtype)
 
 
 def iter_simulate_batch(systems, t, U=None, x0=None, *, method: Method = "zoh", outputs: Sequence[str] | None = None,
@@ -1550,26 +1588,14 @@ def iter_simulate_batch(systems, t, U=None, x0=None, *, method: Method = "zoh", 
     batch. Memory stays bounded by one chunk whatever the number of samples: reduce each chunk (e.g. to step
     metrics) and drop it.
     """
-    (batch, t, dt, foh, bound, UT, X0, out_idx, x_idx, chunk_size, dtype,
-     u_store) = _prepare_batch(systems, t, U, x0, method, outputs, keep_states, divergence_bound, chunk_size, dtype)
+    plan = _prepare_batch(systems, t, U, x0, method, outputs, keep_states, divergence_bound, chunk_size, dtype)
     nthreads = _n_threads(threads)
-    N = len(batch)
-    ws = batch_memory_bytes(N, t.size, batch.nstates, batch.ninputs, len(out_idx), chunk_size=chunk_size,
-                            method=method, kept_states=len(x_idx), per_sample_input=UT.per_sample is not None,
-                            itemsize=dtype.itemsize, threads=nthreads)["workspace"]
-    L = _choose_block(batch.nstates, batch.ninputs, len(out_idx), t.size, foh, len(x_idx) > 0, recursion)
-    for start in range(0, N, chunk_size):
-        sl = slice(start, min(N, start + chunk_size))
-        Y, X, status, stop, snorm = _simulate_chunk(batch, t, dt, UT, X0, foh, bound, out_idx, x_idx, recursion,
-                                                    dtype, nthreads, sl)
-        yield BatchLsimResult(
-            t=_readonly(t), y=_readonly(Y), x=_readonly(X),
-            u=_readonly(u_store if u_store.ndim == 2 else u_store[sl]),
-            output_names=tuple(batch.output_names[i] for i in out_idx),
-            state_names=tuple(batch.state_names[i] for i in x_idx), input_names=batch.input_names,
-            status_codes=_readonly(status), stop_index=_readonly(stop), stop_norm=_readonly(snorm), dt=dt,
-            method="foh" if foh else "zoh", divergence_bound=bound, offset=start, chunk_size=chunk_size,
-            recursion_block=L, workspace_bytes=ws)
+    ws = plan.workspace(nthreads)
+    L = plan.block(recursion)
+    for sl in plan.chunks():
+        u = plan.u_store if plan.u_store.ndim == 2 else plan.u_store[sl]
+        yield plan.result(*plan.run(sl, recursion, nthreads), t=plan.t, u=u, offset=sl.start, recursion_block=L,
+                          workspace_bytes=ws)
 
 
 def simulate_batch(systems, t, U=None, x0=None, *, method: Method = "zoh", outputs: Sequence[str] | None = None,
@@ -1616,28 +1642,15 @@ def simulate_batch(systems, t, U=None, x0=None, *, method: Method = "zoh", outpu
     The output arrays for all samples are allocated once; for campaigns too large for that, use
     :func:`iter_simulate_batch` and reduce each chunk.
     """
-    (batch, t, dt, foh, bound, UT, X0, out_idx, x_idx, chunk_size, dtype,
-     u_store) = _prepare_batch(systems, t, U, x0, method, outputs, keep_states, divergence_bound, chunk_size, dtype)
+    plan = _prepare_batch(systems, t, U, x0, method, outputs, keep_states, divergence_bound, chunk_size, dtype)
     nthreads = _n_threads(threads)
-    N, nt = len(batch), t.size
-    Y = np.empty((N, nt, len(out_idx)), dtype=dtype)
-    X = np.empty((N, nt, len(x_idx)), dtype=dtype)
+    N, nt = len(plan.batch), plan.t.size
+    Y = np.empty((N, nt, len(plan.out_idx)), dtype=plan.dtype)
+    X = np.empty((N, nt, len(plan.x_idx)), dtype=plan.dtype)
     status = np.empty(N, dtype=np.int8)
     stop = np.empty(N, dtype=np.int64)
     snorm = np.empty(N)
-    for start in range(0, N, chunk_size):
-        sl = slice(start, min(N, start + chunk_size))
-        _, _, st, sp, sn = _simulate_chunk(batch, t, dt, UT, X0, foh, bound, out_idx, x_idx, recursion, dtype,
-                                           nthreads, sl, Y[sl], X[sl])
-        status[sl], stop[sl], snorm[sl] = st, sp, sn
-    ws = batch_memory_bytes(N, nt, batch.nstates, batch.ninputs, len(out_idx), chunk_size=chunk_size, method=method,
-                            kept_states=len(x_idx), per_sample_input=UT.per_sample is not None,
-                            itemsize=dtype.itemsize, threads=nthreads)["workspace"]
-    return BatchLsimResult(
-        t=_readonly(t), y=_readonly(Y), x=_readonly(X), u=_readonly(u_store),
-        output_names=tuple(batch.output_names[i] for i in out_idx),
-        state_names=tuple(batch.state_names[i] for i in x_idx), input_names=batch.input_names,
-        status_codes=_readonly(status), stop_index=_readonly(stop), stop_norm=_readonly(snorm), dt=dt,
-        method="foh" if foh else "zoh", divergence_bound=bound, offset=0, chunk_size=chunk_size,
-        recursion_block=_choose_block(batch.nstates, batch.ninputs, len(out_idx), nt, foh, len(x_idx) > 0, recursion),
-        workspace_bytes=ws)
+    for sl in plan.chunks():
+        _, _, status[sl], stop[sl], snorm[sl] = plan.run(sl, recursion, nthreads, Y[sl], X[sl])
+    return plan.result(Y, X, status, stop, snorm, t=plan.t, u=plan.u_store, recursion_block=plan.block(recursion),
+                       workspace_bytes=plan.workspace(nthreads))

@@ -63,6 +63,29 @@ def _discretize(W: control.StateSpace, dt: float | None, prewarp: float | None, 
     return control.sample_system(W, dt, method="tustin", prewarp_frequency=prewarp)
 
 
+def _first_order(num, den, dt: float | None, prewarp: float, name: str) -> control.StateSpace:
+    """SISO weight ``num(s)/den(s)`` named ``name``, Tustin-discretized (prewarped at ``prewarp`` rad/s) when
+    ``dt`` is given."""
+    W = control.ss(control.tf(num, den))
+    W = _discretize(W, dt, prewarp, name)
+    return control.ss(W, inputs=1, outputs=1, name=name)
+
+
+def _paper_weight(M, w0, A, dt: float | None, name: str, zero_a: str, why_below: str,
+                  coefficients) -> control.StateSpace:
+    """Reference-paper weight (Eqs 33-34) with the checks both forms share; ``zero_a`` and ``why_below`` explain
+    why ``A`` must be positive and below ``M``, ``coefficients(M, w0, A)`` gives ``(num, den)``."""
+    M = _finite_positive(f"{name}.M", M)
+    w0 = _finite_positive(f"{name}.w0", w0)
+    if isinstance(A, Real) and float(A) == 0.0:
+        raise WeightError(f"{name}.A", f"must be positive: {zero_a}")
+    A = _finite_positive(f"{name}.A", A)
+    if A >= M:
+        raise WeightError(f"{name}.A", f"must be below M (got A = {A}, M = {M}): {why_below}")
+    num, den = coefficients(M, w0, A)
+    return _first_order(num, den, dt, w0, name)
+
+
 def paper_w1(M: float, w0: float, A: float, *, dt: float | None = None,
              name: str = "W1") -> control.StateSpace:
     """Sensitivity weight ``W1(s) = (s/M + w0)/(s + w0 A)`` (reference paper, Eq. 33).
@@ -90,19 +113,13 @@ def paper_w1(M: float, w0: float, A: float, *, dt: float | None = None,
     control.StateSpace
         First-order SISO weight.
     """
-    M = _finite_positive(f"{name}.M", M)
-    w0 = _finite_positive(f"{name}.w0", w0)
-    if isinstance(A, Real) and float(A) == 0.0:
-        raise WeightError(f"{name}.A", "must be positive: A = 0 puts the pole of W1 at s = 0 (an integrator on "
-                          "the imaginary axis), which H-infinity synthesis cannot handle; use a small A such "
-                          "as 1e-4 (steady-state error bound 1e-4)")
-    A = _finite_positive(f"{name}.A", A)
-    if A >= M:
-        raise WeightError(f"{name}.A", f"must be below M (got A = {A}, M = {M}): W1 bounds S by A at low "
-                          f"frequency and by M at high frequency, so A < M (typically A <= 0.01, M about 2)")
-    W = control.ss(control.tf([1.0 / M, w0], [1.0, w0 * A]))
-    W = _discretize(W, dt, w0, name)
-    return control.ss(W, inputs=1, outputs=1, name=name)
+    return _paper_weight(M, w0, A, dt, name,
+                         "A = 0 puts the pole of W1 at s = 0 (an integrator on the imaginary axis), which "
+                         "H-infinity synthesis cannot handle; use a small A such as 1e-4 (steady-state error bound "
+                         "1e-4)",
+                         "W1 bounds S by A at low frequency and by M at high frequency, so A < M (typically "
+                         "A <= 0.01, M about 2)",
+                         lambda M, w0, A: ([1.0 / M, w0], [1.0, w0 * A]))
 
 
 def paper_w2(M: float, w0: float, A: float, *, dt: float | None = None,
@@ -131,18 +148,12 @@ def paper_w2(M: float, w0: float, A: float, *, dt: float | None = None,
     control.StateSpace
         First-order SISO weight.
     """
-    M = _finite_positive(f"{name}.M", M)
-    w0 = _finite_positive(f"{name}.w0", w0)
-    if isinstance(A, Real) and float(A) == 0.0:
-        raise WeightError(f"{name}.A", "must be positive: A = 0 makes W2 = (s + w0/M)/w0 improper (gain "
-                          "growing without bound); use a small A such as 0.01 (high-frequency gain 100)")
-    A = _finite_positive(f"{name}.A", A)
-    if A >= M:
-        raise WeightError(f"{name}.A", f"must be below M (got A = {A}, M = {M}): W2 has gain 1/M at low "
-                          "frequency and 1/A at high frequency, so A < M makes it the intended high-pass weight")
-    W = control.ss(control.tf([1.0, w0 / M], [A, w0]))
-    W = _discretize(W, dt, w0, name)
-    return control.ss(W, inputs=1, outputs=1, name=name)
+    return _paper_weight(M, w0, A, dt, name,
+                         "A = 0 makes W2 = (s + w0/M)/w0 improper (gain growing without bound); use a small A "
+                         "such as 0.01 (high-frequency gain 100)",
+                         "W2 has gain 1/M at low frequency and 1/A at high frequency, so A < M makes it the "
+                         "intended high-pass weight",
+                         lambda M, w0, A: ([1.0, w0 / M], [A, w0]))
 
 
 def makeweight(dc: float, crossover, hf: float, *, dt: float | None = None,
@@ -198,9 +209,7 @@ def makeweight(dc: float, crossover, hf: float, *, dt: float | None = None,
         raise WeightError(f"{name}.crossover", f"the gain at the crossover ({mag}) must lie strictly between the "
                           f"DC gain ({dc}) and the high-frequency gain ({hf}) for a first-order weight")
     p = freq * math.sqrt((mag * mag - hf * hf) / (dc * dc - mag * mag))
-    W = control.ss(control.tf([hf, p * dc], [1.0, p]))
-    W = _discretize(W, dt, freq, name)
-    return control.ss(W, inputs=1, outputs=1, name=name)
+    return _first_order([hf, p * dc], [1.0, p], dt, freq, name)
 
 
 def as_weight(w, *, name: str = "W", dt: float | None = None) -> control.StateSpace:
