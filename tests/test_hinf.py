@@ -212,6 +212,8 @@ def test_fixed_gamma_range_and_time_limit(sp_problem, sp_results):
         hinfsyn(sp_problem, gamma_rel=0.5)
     with pytest.raises(InputError, match="method"):
         hinfsyn(sp_problem, method="lmi")
+    with pytest.raises(InputError, match="at least 1e-12"):  # below rounding the search would retest one gamma
+        hinfsyn(sp_problem, rtol=1e-17)
     K = hinf_suboptimal(sp_problem, 1.5)
     assert hinf_norm(sp_problem.close(K)).value < 1.5
 

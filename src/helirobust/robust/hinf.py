@@ -692,12 +692,16 @@ def _riccati_pair(N: _Normalized, gamma: float) -> _Riccati:
     Rt[:N.p1, :N.p1] -= g2 * np.eye(N.p1)
     X, gap_x, acc_x = _care(N.A, N.Bn, N.Qx, R, N.Sx)
     ex = np.linalg.eigvalsh(X)
-    tolx = max(1e-9 * max(1.0, -ex[0], ex[-1]), acc_x)  # 1e-9 max(1, ||X||_2), or the rounding of X
+    # 1e-9 max(1, ||X||_2), or the rounding of X, never more than half of max(1, ||X||_2): the rounding estimate
+    # grows like ||X||^2 near the gamma where X blows up, the eigenvalue that must be caught only like ||X||
+    nx2 = max(1.0, -ex[0], ex[-1])
+    tolx = max(1e-9 * nx2, min(acc_x, 0.5 * nx2))
     if ex[0] < -tolx:
         raise _Infeasible("X is not positive semidefinite")
     Y, gap_y, acc_y = _care(N.A.T, N.Cn.T, N.Qy, Rt, N.Sy_)
     ey = np.linalg.eigvalsh(Y)
-    toly = max(1e-9 * max(1.0, -ey[0], ey[-1]), acc_y)
+    ny2 = max(1.0, -ey[0], ey[-1])
+    toly = max(1e-9 * ny2, min(acc_y, 0.5 * ny2))
     if ey[0] < -toly:
         raise _Infeasible("Y is not positive semidefinite")
     rho = float(np.max(np.abs(np.linalg.eigvals(X @ Y))))
@@ -899,7 +903,7 @@ def hinfsyn(P: GeneralizedPlant, *, gamma: float | None = None, gamma_rel: float
     gamma_rel : float
         Back-off factor of the final design, ``>= 1`` (default 1.05).
     rtol : float
-        Relative tolerance of the gamma search: stops when ``hi/lo - 1 <= rtol``.
+        Relative tolerance of the gamma search: stops when ``hi/lo - 1 <= rtol`` (at least 1e-12).
     gamma_min, gamma_max : float, optional
         Search range (like MATLAB's GAMRANGE). Default: from the feedthrough lower bound up to ``1e8``
         times ``max(1, bound)``; exceeding ``gamma_max`` raises :class:`SynthesisError`.
@@ -933,6 +937,8 @@ def hinfsyn(P: GeneralizedPlant, *, gamma: float | None = None, gamma_rel: float
         raise InputError("method", f"must be 'slycot' or 'dgkf', got {method!r}")
     gamma_rel = _check_param("gamma_rel", gamma_rel, 1.0, lo_strict=False)
     rtol = _check_param("rtol", rtol, 0.0, hi=1.0)
+    if rtol < 1e-12:
+        raise InputError("rtol", f"must be at least 1e-12 (gamma cannot be resolved below rounding), got {rtol:g}")
     time_limit_s = _check_param("time_limit_s", time_limit_s, 0.0)
     if gamma is not None:
         gamma = _check_param("gamma", gamma, 0.0)
@@ -1094,6 +1100,11 @@ def hinfsyn(P: GeneralizedPlant, *, gamma: float | None = None, gamma_rel: float
     if not within:
         raise SynthesisError(f"verification failed: ||Fl(P, K)||_inf = {nr.value:.6g} exceeds gamma = "
                              f"{design_gamma:.6g}; try a larger gamma_rel or the other method")
+    if gamma is None and nr.value < gamma_lower * (1.0 - 10 * norm_tol):
+        raise SynthesisError(f"inconsistent search: the controller achieves ||Fl(P, K)||_inf = {nr.value:.6g}, below "
+                             f"gamma = {gamma_lower:.6g} that the existence test declared infeasible (rounding in "
+                             "badly scaled Riccati equations, e.g. very small noise weights, or a gamma_min above the "
+                             "optimum); rescale the weights or the plant's units, or lower gamma_min")
     ks = spectral_abscissa(Kss)
     hchecks = HinfChecks(
         assumptions=checks, closed_loop_stable=stable, closed_loop_spectral_abscissa=sa, achieved_norm=nr.value,

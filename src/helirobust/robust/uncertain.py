@@ -868,7 +868,13 @@ class UncertainSystem(_Arithmetic):
         if np.any(D11):
             Dl = diag[:, :, None] * np.eye(r)[None]
             W = np.eye(r)[None] - D11[None] @ Dl
-            cond = np.linalg.cond(W)
+            # as check_invertible: max(sigma_max, 1 + ||D11|| ||Delta_i||) / sigma_min (a loop gain that cancels
+            # to round-off is singular relative to its terms)
+            with np.errstate(all="ignore"):
+                sv = np.linalg.svd(W, compute_uv=False)
+                smin = sv[:, -1]
+                top = np.maximum(sv[:, 0], 1.0 + np.linalg.norm(D11, 2) * np.max(np.abs(diag), axis=1))
+                cond = np.where(smin > 0, top / np.where(smin > 0, smin, 1.0), np.inf)
             bad = np.flatnonzero(~(cond <= cond_limit))
             if bad.size:
                 i = int(bad[0])
