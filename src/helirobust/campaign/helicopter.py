@@ -126,7 +126,7 @@ from ..robust.lsim import ExitStatus
 from ..robust.metrics import piecewise_steps, step_metrics
 from ..robust.plant import named_ss, reorder
 from ..robust.uncertain import UncertainSystem, UReal
-from .evaluators import COMPLETED, EvaluationContext, Evaluator, PrepareContext
+from .evaluators import EvaluationContext, Evaluator, PrepareContext
 
 __all__ = [
     "DEFAULT_OPTIONS",
@@ -719,9 +719,11 @@ def prepare(design: Mapping[str, float], context: PrepareContext) -> HelicopterP
 # ==============================================================================================================
 
 
-def _status_only(status: ExitStatus, t_last: float, prep: HelicopterPrepared,
-                 trim_inputs: Mapping[str, float] | None) -> dict[str, float | str]:
+def _row(status: ExitStatus, t_last: float, prep: HelicopterPrepared, trim_inputs: Mapping[str, float] | None,
+         metrics: Mapping[str, float] | None = None) -> dict[str, float | str]:
+    """One evaluation row: exit status, flight time, gamma, the flight's metrics (completed flights), trim inputs."""
     out: dict[str, float | str] = {"exit_status": status.value, "flight_time_s": float(t_last), "gamma": prep.gamma}
+    out.update(metrics or {})
     for u, v in (trim_inputs or {}).items():
         out[f"trim_input[{u}]"] = float(v)
     return out
@@ -757,7 +759,7 @@ def _linear_flight(prep: HelicopterPrepared, rt: _Runtime, params, rng, scenario
                           controller_rate_hz=rate, duration_s=opts.duration_s)
     t_last = float(res.t[-1]) if res.t.size else 0.0
     if res.status is not ExitStatus.COMPLETED:
-        return _status_only(res.status, t_last, prep, trim_inputs)
+        return _row(res.status, t_last, prep, trim_inputs)
     limits = prep.airframe.input_limits() if prep.airframe is not None else {}
     commands, saturated, applied = {}, {}, {}
     for u in res.applied_inputs.names:
@@ -781,11 +783,7 @@ def _linear_flight(prep: HelicopterPrepared, rt: _Runtime, params, rng, scenario
                         references={ch: res.references[ch] for ch in res.references.names}, outputs=outputs,
                         commands=commands, saturated=saturated, applied=applied,
                         cuts=_cuts(scenario) if opts.windows == "undisturbed" else ())
-    out: dict[str, float | str] = {"exit_status": COMPLETED, "flight_time_s": t_last, "gamma": prep.gamma}
-    out.update(flight_metrics(sig, settling_band=opts.settling_band))
-    for u, v in (trim_inputs or {}).items():
-        out[f"trim_input[{u}]"] = float(v)
-    return out
+    return _row(ExitStatus.COMPLETED, t_last, prep, trim_inputs, flight_metrics(sig, settling_band=opts.settling_band))
 
 
 def _nonlinear_flight(prep: HelicopterPrepared, rt: _Runtime, params, rng, scenario: Scenario, noise: bool):
@@ -808,7 +806,7 @@ def _nonlinear_flight(prep: HelicopterPrepared, rt: _Runtime, params, rng, scena
                              duration_s=opts.duration_s)
     t_last = float(raw.t[-1]) if raw.t.size else 0.0
     if raw.status is not ExitStatus.COMPLETED:
-        return _status_only(raw.status, t_last, prep, trim_inputs)
+        return _row(raw.status, t_last, prep, trim_inputs)
     u_trim = np.asarray(tp.u, dtype=float)
     commands = {u: np.asarray(raw.commanded_inputs[u], float) - u_trim[j] for j, u in enumerate(INPUTS)}
     saturated = {u: np.asarray(raw.saturated[u], dtype=bool) for u in INPUTS}
@@ -828,11 +826,7 @@ def _nonlinear_flight(prep: HelicopterPrepared, rt: _Runtime, params, rng, scena
                         references=references, outputs=outputs, commands=commands,
                         saturated=saturated, applied=applied,
                         cuts=_cuts(scenario) if opts.windows == "undisturbed" else ())
-    out: dict[str, float | str] = {"exit_status": COMPLETED, "flight_time_s": t_last, "gamma": prep.gamma}
-    out.update(flight_metrics(sig, settling_band=opts.settling_band))
-    for u, v in (trim_inputs or {}).items():
-        out[f"trim_input[{u}]"] = float(v)
-    return out
+    return _row(ExitStatus.COMPLETED, t_last, prep, trim_inputs, flight_metrics(sig, settling_band=opts.settling_band))
 
 
 def evaluate(params: Mapping[str, float], rng: np.random.Generator, scenario: str,
