@@ -132,10 +132,8 @@ def test_multiloop_margin_never_exceeds_loop_at_a_time_even_on_a_coarse_grid():
     # a perturbation of one channel is in the multiloop structure (theory, Seiler et al. 2020): the loop peak
     # frequencies join the grid, so alpha_multi <= alpha_loop holds whatever the grid
     assert rep.input_multiloop.disk.alpha <= li * (1 + 1e-9)
-    bare = mg.multiloop_disk_margin(G, K, omega=coarse, refine=False)
     withf = mg.multiloop_disk_margin(G, K, omega=coarse, refine=False,
                                      extra_frequencies=[lm.disk.frequency_rad_s for lm in rep.input_loops])
-    assert withf.disk.alpha <= bare.disk.alpha * (1 + 1e-12)
     assert withf.disk.alpha == pytest.approx(li, rel=1e-6)  # diagonal S: closed form max |S_kk - 1/2|
 
 

@@ -124,7 +124,6 @@ __all__ = [
     "time_call",
     "peak_memory_mb",
     "fit_exponent",
-    "closed_loop_batch",
     "plant_copies",
     "build_hover_problem",
     "bench_synthesis",
@@ -521,12 +520,6 @@ def build_hover_problem() -> HoverProblem:
     return HoverProblem(design, loop, clu, step, time.perf_counter() - t0)
 
 
-def closed_loop_batch(system: UncertainSystem, deltas: np.ndarray) -> tuple[np.ndarray, ...]:
-    """Stacked ``(A, B, C, D)`` of ``Fu(M, Delta_i)`` for many real ``Delta_i``
-    (:meth:`helirobust.robust.uncertain.UncertainSystem.evaluate_batch`)."""
-    return system.evaluate_batch(deltas)
-
-
 def plant_copies(P: GeneralizedPlant, k: int) -> GeneralizedPlant:
     """``k`` independent copies of a generalized plant, block-diagonally (``k`` times the states and channels).
 
@@ -748,7 +741,7 @@ def _monte_carlo(problem: HoverProblem, n: int, n_keep: int, settings: BenchSett
     completed = 0
     for start in range(0, n, settings.mc_chunk):
         stop = min(n, start + settings.mc_chunk)
-        A, B, C, D = closed_loop_batch(sysu, deltas[start:stop])
+        A, B, C, D = sysu.evaluate_batch(deltas[start:stop])
         batch = StateSpaceBatch(A, B, C, D, input_names=("r_theta",), output_names=outs)
         res = simulate_batch(batch, t, U, chunk_size=settings.mc_chunk, threads=settings.mc_threads)
         for j in range(ny):  # one output at a time: a reduction over a stride-ny axis is several times slower
@@ -764,7 +757,7 @@ def _monte_carlo(problem: HoverProblem, n: int, n_keep: int, settings: BenchSett
 
 def _peer_responses(problem: HoverProblem, deltas: np.ndarray, settings: BenchSettings) -> np.ndarray:
     """A loop of ``control.ss`` + ``control.forced_response`` on the same closed loops (matrices ready-made)."""
-    A, B, C, D = closed_loop_batch(problem.step_loop, deltas)
+    A, B, C, D = problem.step_loop.evaluate_batch(deltas)
     t = np.arange(int(round(settings.mc_duration_s / settings.mc_dt_s)) + 1) * settings.mc_dt_s
     u = np.ones(t.size)
     out = np.empty((deltas.shape[0], t.size, C.shape[1]))
