@@ -51,7 +51,8 @@ def test_port_in_use_is_one_line(capsys):
 def test_studio_serves_until_stopped(tmp_path):
     env = dict(os.environ)
     env["PYTHONPATH"] = str(Path(helirobust.__file__).resolve().parents[1]) + os.pathsep + env.get("PYTHONPATH", "")
-    proc = subprocess.Popen([sys.executable, "-m", "helirobust.cli", "studio", "--no-browser", "--config",
+    # -X faulthandler: if the process hangs at shutdown, SIGABRT below prints every thread's stack to stderr
+    proc = subprocess.Popen([sys.executable, "-X", "faulthandler", "-m", "helirobust.cli", "studio", "--no-browser", "--config",
                              "translation", "--out", str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, env=env, start_new_session=True)
     try:
@@ -65,6 +66,11 @@ def test_studio_serves_until_stopped(tmp_path):
         try:
             proc.wait(30)
         except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
+            os.killpg(proc.pid, signal.SIGABRT)  # dumps the stacks (faulthandler), then ends the process
+            try:
+                proc.wait(10)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+            pytest.fail("the studio did not stop within 30 s of Ctrl-C; its threads were at:\n" + proc.stderr.read())
     assert proc.returncode == 0, proc.stderr.read()
