@@ -672,3 +672,31 @@ def test_decoupled_copies_of_the_hover_plant_keep_gamma_opt(hover_result):
     g1 = hinfsyn(P).gamma_opt
     g2 = hinfsyn(plant_copies(P, 2)).gamma_opt
     assert g2 == pytest.approx(g1, rel=2e-4)  # both within rtol = 1e-4 of the same optimum
+
+
+def test_output_uncertainty_weight_of_a_signal_based_design():
+    """``[weights.output]`` (Wt) is keyed by the sensed signals (tracked outputs and measurements), survives
+    ``to_dict``, reaches the generalized plant as the ``o_<s>`` inputs and ``t_<s>`` outputs, and is refused by
+    name in a mixed-sensitivity design and for a channel that is not sensed."""
+    from helirobust.heli.design.run import build_model, build_weights, synthesize
+    base = load_design_config("hover-velocity")
+    data = copy.deepcopy(base.raw)
+    data["weights"]["output"] = {"form": "makeweight", "dc": 1e-4, "freq": 2.0, "mag": 0.5, "hf": 1.0,
+                                 "channels": {"theta": {"form": "constant", "gain": 0.3}}}
+    cfg = parse_design_config(data)
+    sensed = cfg.tracking.tracked + cfg.tracking.measurements
+    Wt = build_weights(cfg)["Wt"]
+    assert set(Wt) == set(sensed) and Wt["theta"] == 0.3
+    assert parse_design_config(cfg.to_dict()).output == cfg.output
+    assert build_weights(base)["Wt"] is None
+    P = synthesize(cfg, build_model(cfg)[0], time_limit_s=60.0).plant
+    assert P.spec.outputs == tuple(f"o_{s}" for s in sensed)
+    assert set(f"t_{s}" for s in sensed) <= set(P.z)
+    bad = copy.deepcopy(data)
+    bad["weights"]["output"]["channels"] = {"delta_e": {"gain": 0.3}}
+    with pytest.raises(ConfigError, match=r"weights\.output\.channels\.delta_e.*sensed signals"):
+        parse_design_config(bad)
+    mixed = copy.deepcopy(load_design_config("hover").raw)
+    mixed["weights"]["output"] = {"form": "constant", "gain": 0.5}
+    with pytest.raises(ConfigError, match=r"weights\.output.*does not belong to the mixed-sensitivity scheme"):
+        parse_design_config(mixed)

@@ -84,6 +84,36 @@ def test_noise_on_tracked_outputs_enters_the_measured_error_only():
     assert abs(H[P.z.index("We_y"), iw]) < 1e-12               # the true error does not see it
 
 
+def test_output_uncertainty_channel_is_the_complementary_sensitivity_at_the_plant_output():
+    """``Wt``: an error ``Wt o`` at each sensed signal and the true plant outputs as error outputs ``t_<s>``.
+    Open loop, each block as the module docstring writes it; closed by a designed controller, ``o -> t`` is the
+    loop written out by hand at one frequency, ``G (I - K Gm)^-1 K D`` with ``Gm`` the measured plant
+    (``e_y = -y`` at ``r = 0``) and ``D`` where ``o`` enters the measurements."""
+    G = _two_output()
+    wt = control.tf([1, 0.01], [1, 10])        # 1e-3 at low frequency, 1 at high frequency
+    P = signal_based_plant(G, tracked=["y"], measurements=["ydot"], We=W1, Wu=W2, Wd=0.3, Wn={"ydot": 0.02},
+                           Wt={"y": wt, "ydot": 0.5})
+    assert P.w == ("r_y", "d_u", "n_ydot", "o_y", "o_ydot") and P.z == ("We_y", "Wu_u", "t_y", "t_ydot")
+    assert P.spec.outputs == ("o_y", "o_ydot")
+    s = 0.7j
+    g = np.array([1 / (s + 1), s / (s + 1)])
+    w_y = complex(control.evalfr(wt, s))
+    H = evaluate(P.system, np.array([s]))[0]
+    io = [P.w.index("o_y"), P.w.index("o_ydot")]
+    rows = [P.z.index("t_y"), P.z.index("t_ydot")]
+    ys = [P.nz + P.y.index("e_y"), P.nz + P.y.index("ydot")]
+    D = np.diag([-w_y, 0.5])                   # e_y = r - (y + Wt o_y), ydot + 0.5 o_ydot
+    np.testing.assert_allclose(H[np.ix_(ys, io)], D, atol=1e-12)
+    np.testing.assert_allclose(H[np.ix_(rows, io)], 0, atol=1e-12)   # o reaches y only through the loop
+    np.testing.assert_allclose(H[rows, P.nw], g, atol=1e-12)          # t = the true outputs G u
+    res = hinfsyn(P, method="dgkf")   # SLICOT's final solve fails on this one-state toy at gamma_rel 1.05
+    K = complex(0, 0) + evaluate(res.controller, np.array([s]))[0]   # 1 x 2
+    Gm = np.array([[-g[0]], [g[1]]])
+    expect = g.reshape(2, 1) @ np.linalg.solve(np.eye(1) - K @ Gm, K @ D)
+    cl = evaluate(res.closed_loop, np.array([s]))[0]
+    np.testing.assert_allclose(cl[np.ix_(rows, io)], expect, rtol=1e-8, atol=1e-10)
+
+
 def test_errors_name_the_field():
     G = _two_output()
     with pytest.raises(InputError, match="tracked already"):

@@ -9,23 +9,22 @@ H-infinity control"; Zhou, Doyle & Glover, Robust and Optimal Control, 1996, Sec
     m   = y_m + Wn n_m                  each further measurement, with its sensor noise
     u   = K [e; m]
 
-    z = [We (Wr r - y_t);  Wu u;  Wp y_p]
+    z = [We (Wr r - y_t);  Wu u;  Wp y_p;  y_s]
 
-so ``w = [r; d; n]``, ``z = [We_<t>...; Wu_<c>...; Wp_<p>...]``, ``y = [e_<t>...; <m>...]``. The performance
-error ``We (Wr r - y_t)`` is the true error (without the noise): the controller is not asked to follow the
-noise. Every exogenous input is named: ``r_<tracked>``, ``d_<control>``, ``n_<measured>``.
+so ``w = [r; d; n; o]``, ``z = [We_<t>...; Wu_<c>...; Wp_<p>...; t_<s>...]``, ``y = [e_<t>...; <m>...]``.
+The performance error ``We (Wr r - y_t)`` is the true error (without the noise): the controller is not asked
+to follow the noise. Every exogenous input is named: ``r_<tracked>``, ``d_<control>``, ``n_<measured>``, ``o_<sensed>``.
 
-**Why input disturbances.** The S/KS problem (``w = r`` only) of a stable plant has an optimal controller
-that inverts the plant: its closed loop keeps every open-loop pole, lightly damped ones included, because
-nothing excites them from inside the loop (Sefton & Glover, Systems & Control Letters 15, 1990: "pole-zero
-cancellations in the general H-infinity problem with reference to a two block design"; S&P Sec. 9.3.4). A
-weighted disturbance at the plant input puts the open-loop poles into ``S G`` (the disturbance response),
-which the synthesis then has to damp. With ``r`` and ``d`` only, the problem is the "four-block" S/KS/SG/KSG
-problem (:func:`four_block_plant`): ``z = [We S Wr, -We S G Wd; Wu K S Wr, -Wu K S G Wd] [r; d]``.
-
-**Noise.** Every measurement needs noise (a nonzero ``Wn``) unless the plant's feedthrough already makes
-``D21`` full row rank: a noise-free measurement allows unbounded gain (assumption A2, checked by
-:func:`helirobust.robust.hinf.check_assumptions`).
+**Output uncertainty** (optional ``Wt``). An input ``o_s``, weighted by ``Wt``, enters each sensed signal ``s``
+(tracked or measured) where its noise does, and the true plant output ``y_s`` is an error output ``t_<s>``:
+the channel ``o -> t`` is ``-T_o Wt``, the complementary sensitivity at the plant output, so
+``||T_o Wt|| < gamma`` is the small-gain condition of an output-multiplicative uncertainty ``(I + Wt Delta) G``
+(S&P Sec. 8.5.3). ``T_o`` is what an error at the measurements meets, so a weight on it bounds how far the
+controller's blend of several sensors of one motion can amplify an error of one of them: with ``S_o`` bounded
+through ``We``, ``Wt`` is the lever on the multiloop disk margin at the plant output,
+``alpha = 1/sup mu(S_o - I/2)``, ``S_o - I/2 = (S_o - T_o)/2`` (Seiler, Packard & Gahinet 2020). ``Wt`` must
+be far below ``1/We`` at low frequency on a tracked output (``o`` there is a sensor error, which no controller
+tells from a real one: the channel ``o -> We e`` is ``We T_o Wt``) and reach about 1 above the crossover.
 """
 
 from __future__ import annotations
@@ -80,6 +79,8 @@ class SignalBasedSpec:
     Wd: control.StateSpace | None
     Wn: control.StateSpace | None
     Wp: control.StateSpace | None
+    Wt: control.StateSpace | None = None
+    outputs: tuple[str, ...] = ()
 
 
 def _names(field: str, names) -> tuple[str, ...]:
@@ -110,7 +111,7 @@ def _identity(names: Sequence[str], dt: float, prefix: str) -> control.StateSpac
 
 
 def signal_based_plant(G, *, tracked: Sequence[str], measurements: Sequence[str] = (), We, Wu,
-                       Wr=None, Wd=None, Wn=None, Wp=None, performance: Sequence[str] = (),
+                       Wr=None, Wd=None, Wn=None, Wp=None, performance: Sequence[str] = (), Wt=None,
                        name: str = "P", scheme: str = "signal-based") -> GeneralizedPlant:
     """Signal-based generalized plant (see the module docstring) with every signal chosen by name.
 
@@ -139,6 +140,9 @@ def signal_based_plant(G, *, tracked: Sequence[str], measurements: Sequence[str]
         Weight on further outputs ``performance`` (for example a body rate or a velocity to keep small).
     performance : sequence of str
         Outputs of ``G`` weighted by ``Wp``.
+    Wt : weight, optional
+        Output-uncertainty weight on the sensed signals (tracked and measurements; a mapping covers the signals
+        named): the channel ``o_<s> -> t_<s>`` is ``T_o Wt`` (module docstring).
     name : str
     scheme : str
         Label stored in the spec.
@@ -146,7 +150,8 @@ def signal_based_plant(G, *, tracked: Sequence[str], measurements: Sequence[str]
     Returns
     -------
     GeneralizedPlant
-        ``w = [r_<t>..., d_<c>..., n_<m>...]``, ``u`` = the controls, ``z = [We_<t>..., Wu_<c>..., Wp_<p>...]``,
+        ``w = [r_<t>..., d_<c>..., n_<m>..., o_<s>...]``, ``u`` = the controls,
+        ``z = [We_<t>..., Wu_<c>..., Wp_<p>..., t_<s>...]``,
         ``y = [e_<t>..., <m>...]``; ``spec`` is a :class:`SignalBasedSpec`.
 
     Raises
@@ -184,9 +189,11 @@ def signal_based_plant(G, *, tracked: Sequence[str], measurements: Sequence[str]
     Wr_s = channel_weight(Wr, tracked, "Wr", dt) if Wr is not None else _identity(tracked, dt, "Wr")
     d_ch, Wd_k = _keyed("Wd", Wd, controls)
     n_ch, Wn_k = _keyed("Wn", Wn, sensed)
+    o_ch, Wt_k = _keyed("Wt", Wt, sensed)
     Wd_s = channel_weight(Wd_k, d_ch, "Wd", dt) if d_ch else None
     Wn_s = channel_weight(Wn_k, n_ch, "Wn", dt) if n_ch else None
     Wp_s = channel_weight(Wp, perf, "Wp", dt) if perf else None
+    Wt_s = channel_weight(Wt_k, o_ch, "Wt", dt) if o_ch else None
 
     # Internal signal names: the plant's inputs are "ug_<c>", its outputs "g_<y>"; weights map "<x>" inputs
     # renamed below to the signal they weight.
@@ -204,6 +211,7 @@ def signal_based_plant(G, *, tracked: Sequence[str], measurements: Sequence[str]
     r_in = [f"r_{t}" for t in tracked]
     d_in = [f"d_{c}" for c in d_ch]
     n_in = [f"n_{m}" for m in n_ch]
+    o_in = [f"o_{s}" for s in o_ch]
     blocks.append(relabel(Wr_s, r_in, [f"rw_{t}" for t in tracked], "Wr"))
     if Wd_s is not None:
         blocks.append(relabel(Wd_s, d_in, [f"dw_{c}" for c in d_ch], "Wd"))
@@ -216,10 +224,10 @@ def signal_based_plant(G, *, tracked: Sequence[str], measurements: Sequence[str]
     # true error and measured error
     for t in tracked:
         blocks.append(control.summing_junction(inputs=[f"rw_{t}", f"-g_{t}"], output=f"et_{t}", name=f"sum_et_{t}"))
-        terms = [f"et_{t}"] + ([f"-nw_{t}"] if t in n_ch else [])
+        terms = [f"et_{t}"] + ([f"-nw_{t}"] if t in n_ch else []) + ([f"-ow_{t}"] if t in o_ch else [])
         blocks.append(control.summing_junction(inputs=terms, output=f"e_{t}", name=f"sum_e_{t}"))
     for m in meas:
-        terms = [f"g_{m}"] + ([f"nw_{m}"] if m in n_ch else [])
+        terms = [f"g_{m}"] + ([f"nw_{m}"] if m in n_ch else []) + ([f"ow_{m}"] if m in o_ch else [])
         blocks.append(control.summing_junction(inputs=terms, output=m, name=f"sum_m_{m}"))
     blocks.append(relabel(We_s, [f"et_{t}" for t in tracked], [f"We_{t}" for t in tracked], "We"))
     blocks.append(relabel(Wu_s, list(controls), [f"Wu_{c}" for c in controls], "Wu"))
@@ -227,13 +235,17 @@ def signal_based_plant(G, *, tracked: Sequence[str], measurements: Sequence[str]
     if Wp_s is not None:
         blocks.append(relabel(Wp_s, [f"g_{p}" for p in perf], [f"Wp_{p}" for p in perf], "Wp"))
         z += [f"Wp_{p}" for p in perf]
-    w = r_in + d_in + n_in
+    if Wt_s is not None:
+        blocks.append(relabel(Wt_s, o_in, [f"ow_{s}" for s in o_ch], "Wt"))
+        blocks.append(relabel(_identity(o_ch, dt, "t"), [f"g_{s}" for s in o_ch], [f"t_{s}" for s in o_ch], "T"))
+        z += [f"t_{s}" for s in o_ch]
+    w = r_in + d_in + n_in + o_in
     y = [f"e_{t}" for t in tracked] + list(meas)
     spec = SignalBasedSpec(
         scheme=scheme, G=reorder(G, list(controls), list(sensed), field_name="G"), tracked=tracked,
         measurements=meas, controls=controls, performance=perf, references=tuple(r_in), disturbances=tuple(d_in),
         noises=tuple(n_in), errors=tuple(f"e_{t}" for t in tracked), measured=tuple(y), We=We_s, Wu=Wu_s,
-        Wr=None if Wr is None else Wr_s, Wd=Wd_s, Wn=Wn_s, Wp=Wp_s)
+        Wr=None if Wr is None else Wr_s, Wd=Wd_s, Wn=Wn_s, Wp=Wp_s, Wt=Wt_s, outputs=tuple(o_in))
     return GeneralizedPlant.interconnect(blocks, w=w, u=list(controls), z=z, y=y, name=name, spec=spec)
 
 

@@ -61,9 +61,11 @@ _LIST_FIELDS = ("num", "den", "zeros", "poles")
 _ROLES = {"S": ("W1", "sensitivity S", "tracked"), "KS": ("W2", "control sensitivity KS", "controls"),
           "T": ("W3", "complementary sensitivity T", "tracked"),
           "disturbance": ("Wd", "input disturbance", "controls"),
-          "performance": ("Wp", "weighted outputs", "performance")}
+          "performance": ("Wp", "weighted outputs", "performance"),
+          "output": ("Wt", "complementary sensitivity at the plant output (output uncertainty)", "sensed")}
 #: Weight roles of each scheme (the others are refused).
-_SCHEME_ROLES = {"mixed-sensitivity": ("S", "KS", "T"), "signal-based": ("S", "KS", "disturbance", "performance")}
+_SCHEME_ROLES = {"mixed-sensitivity": ("S", "KS", "T"), "signal-based": ("S", "KS", "disturbance", "performance",
+                                                                       "output")}
 
 _TOP_KEYS = ("name", "description", "role", "plant", "tracking", "weights", "synthesis", "schedule")
 _AIRFRAME_KEYS = ("airframe", "speed", "direction", "climb", "mass", "subsystem", "controls", "servos")
@@ -301,6 +303,9 @@ class DesignConfig:
         controls.
     disturbance, performance : WeightSet or None
         Signal-based designs: the input-disturbance weight (by control) and the weight on further outputs.
+    output : WeightSet or None
+        Signal-based designs: the output-uncertainty weight ``Wt`` (by sensed signal, tracked or measured), which
+        bounds the complementary sensitivity at the plant output (:mod:`helirobust.robust.signal_based`).
     role : {"paper", "flight"}
     synthesis : SynthesisSpec
     source : str or None
@@ -322,6 +327,7 @@ class DesignConfig:
     source: str | None = None
     disturbance: WeightSet | None = None
     performance: WeightSet | None = None
+    output: WeightSet | None = None
     role: str = "flight"
     base_dir: str = "."
     raw: dict = field(default_factory=dict, compare=False, repr=False)
@@ -690,14 +696,16 @@ def _parse_weights(table, plant, tracking: TrackingSpec, dt: float | None, sourc
         default = _weight_spec(t, where, source, None)
         _check_weight(default, role, where, source, dt)
         channels = {"tracked": tracking.tracked, "controls": plant.controls,
-                    "performance": tracking.performance}[keyed]
+                    "performance": tracking.performance,
+                    "sensed": tracking.tracked + tracking.measurements}[keyed]
         overrides = []
         ch_table = _table(t, "channels", f"{where}.channels", source, required=False) or {}
         for ch, sub in ch_table.items():
             cw = f"{where}.channels.{ch}"
             if ch not in channels:
                 kind = {"tracked": "tracked outputs", "controls": "controls",
-                        "performance": "performance outputs"}[keyed]
+                        "performance": "performance outputs",
+                        "sensed": "sensed signals (tracked outputs and measurements)"}[keyed]
                 raise ConfigError(cw, f"{ch!r} is not one of the {kind} ({', '.join(channels)}); the {role} weight "
                                       f"({what}) is keyed by {kind}", source)
             if not isinstance(sub, dict):
@@ -772,7 +780,8 @@ def parse_design_config(data: Mapping[str, Any], *, source: str | None = None, b
     return DesignConfig(name=name, description=description, plant=plant, tracking=tracking, S=weights["S"],
                         KS=weights["KS"], T=weights["T"], synthesis=synthesis, source=source,
                         base_dir=str(base.resolve()), raw=copy.deepcopy(dict(data)),
-                        disturbance=weights["disturbance"], performance=weights["performance"], role=role)
+                        disturbance=weights["disturbance"], performance=weights["performance"],
+                        output=weights["output"], role=role)
 
 
 def load_design_config(name_or_path: str | Path) -> DesignConfig:

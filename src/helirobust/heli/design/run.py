@@ -114,15 +114,17 @@ def build_model(config: DesignConfig, parameters: Mapping[str, float] | None = N
 
 
 def build_weights(config: DesignConfig, *, dt: float | None = None) -> dict[str, dict | None]:
-    """The weights by engine name (``W1``, ``W2``, ``W3``, ``Wd``, ``Wp``), each a channel -> SISO weight
+    """The weights by engine name (``W1``, ``W2``, ``W3``, ``Wd``, ``Wp``, ``Wt``), each a channel -> SISO weight
     mapping or ``None``.
 
     ``W1`` and ``W3`` are keyed by the tracked outputs, ``W2`` and ``Wd`` by the controls, ``Wp`` by the
-    performance outputs. With ``dt`` they are the Tustin discretizations prewarped at their corners.
+    performance outputs, ``Wt`` by the sensed signals (tracked outputs and measurements). With ``dt`` they are
+    the Tustin discretizations prewarped at their corners.
     """
     out: dict[str, dict | None] = {}
     keys = {"tracked": config.tracking.tracked, "controls": config.plant.controls,
-            "performance": config.tracking.performance}
+            "performance": config.tracking.performance,
+            "sensed": config.tracking.tracked + config.tracking.measurements}
     for role, (engine, _, keyed) in _ROLES.items():
         ws = getattr(config, role)
         out[engine] = None if ws is None else ws.build(keys[keyed], dt=dt)
@@ -160,7 +162,7 @@ def synthesize(config: DesignConfig, G: control.StateSpace, *, dt: float | None 
     if config.synthesis.scheme == "signal-based":
         P = signal_based_plant(G, tracked=tr.tracked, measurements=tr.measurements, We=w["W1"], Wu=w["W2"],
                                Wd=w["Wd"], Wn=tr.noise_weight(), Wp=w["Wp"], performance=tr.performance,
-                               name=_sysname(f"P_{config.name}"))
+                               Wt=w["Wt"], name=_sysname(f"P_{config.name}"))
     else:
         P = mixsyn_plant(G, tr.tracked, W1=w["W1"], W2=w["W2"], W3=w["W3"], extra_measurements=tr.measurements,
                          noise_weight=tr.noise_weight(), name=_sysname(f"P_{config.name}"))
