@@ -67,6 +67,21 @@ def quick_hover_design(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="session")
+def three_point_schedule(tmp_path_factory) -> Path:
+    """The `scheduled` preset built on three of its points (0, 4 and 8 m/s), written as a schedule folder (the
+    exports' tests: its scheduling, the Octave loader, the scheduled controller's code)."""
+    import copy
+
+    from helirobust.heli.design import DESIGN_DIR, parse_design_config
+    from helirobust.heli.schedule import build_schedule, write_schedule
+    raw = copy.deepcopy(load_design_config("scheduled").raw)
+    raw["schedule"]["speeds"] = [0.0, 4.0, 8.0]
+    cfg = parse_design_config(raw, source=str(DESIGN_DIR / "scheduled.toml"), base_dir=DESIGN_DIR,
+                              default_name="scheduled")
+    return write_schedule(build_schedule(cfg), tmp_path_factory.mktemp("schedule") / "three")
+
+
+@pytest.fixture(scope="session")
 def hover_evaluation():
     """The studio's evaluation of the shipped hover design: ``(config, model cache, Evaluation)``."""
     from helirobust.studio.compute import ModelCache, evaluate

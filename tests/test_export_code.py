@@ -18,7 +18,8 @@ import helirobust
 from cli_helpers import assert_one_line_error
 from helirobust.cli import main
 from helirobust.errors import InputError
-from helirobust.heli.design.controller_code import controller_code, render_c, render_python
+from helirobust.heli.design.code_render import render_c, render_python
+from helirobust.heli.design.controller_code import controller_code
 
 
 @pytest.fixture(scope="module")

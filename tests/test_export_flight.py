@@ -16,9 +16,11 @@ import numpy as np
 import pytest
 
 import helirobust
-from helirobust.heli.design.controller_code import controller_code, render_python
+from helirobust.heli.design.code_render import render_python
+from helirobust.heli.design.controller_code import controller_code
 from helirobust.heli.flight import LoopController, simulate_nonlinear
 from helirobust.heli.flight.external import CompiledController, simulate_nonlinear_external
+from helirobust.heli.folder_code import folder_code
 from helirobust.heli.scenarios import load_scenario
 
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None,
@@ -64,6 +66,33 @@ def test_compiled_controller_flies_like_the_builtin_flight(exported_hover, built
         assert np.max(np.abs(run.commanded_inputs[c] - ref.commanded_inputs[c])) < tol
     np.testing.assert_allclose(run.controller_outputs["K.delta_c"], ref.controller_outputs["K.delta_c"], rtol=0,
                                atol=tol)
+
+
+def test_the_code_with_its_stabilizer_flies_the_helicopter_alone(exported_hover, builtin_flight, hover_design_folder,
+                                                                tmp_path, capsys):
+    """The hover design drives the cyclics only: its code holds the heading-heave LQI as a second block, and
+    flown without the flight's own stabilizer it flies as the built-in flight (design controller + LQI)."""
+    code = folder_code(hover_design_folder)
+    assert [b.name for b in code.blocks] == ["K", "heading_heave"]
+    assert set(code.commands) == {"delta_a", "delta_c", "delta_e", "delta_p"}
+    assert set(code.references) >= {"w", "r"} and code.nx == exported_hover[1].nx + 2
+    assert int(code.slow[-2:].sum()) == 2  # the LQI's integrators are held by the anti-windup
+    d, _ = exported_hover
+    run = simulate_nonlinear_external(d.airframe(), load_scenario("hover-small"), CompiledController(code, tmp_path),
+                                      trim_point=d.trim_point(), rng=np.random.default_rng(7), duration_s=FLIGHT_S,
+                                      heading_heave=False)
+    ref = builtin_flight
+    assert run.status == ref.status and run.n_samples == ref.n_samples
+    # stated tolerance (docs/exports.md): 1e-9 on every state and command
+    assert _max_state_difference(run, ref) < 1e-9
+    for c in ("delta_a", "delta_c", "delta_e", "delta_p"):
+        assert np.max(np.abs(run.commanded_inputs[c] - ref.commanded_inputs[c])) < 1e-9
+    # without the stabilizer the code is the design controller's alone
+    from helirobust.cli import main
+    assert main(["export", "--design", str(hover_design_folder), "--format", "c", "--no-stabilizer", "--out",
+                 str(tmp_path / "k")]) == 0
+    assert f"{exported_hover[1].nx} states" in capsys.readouterr().out
+    assert "#define HR_NU 2 " in (tmp_path / "k" / "helirobust_controller.h").read_text()
 
 
 def test_python_export_flies_like_the_compiled_one(exported_hover, tmp_path):

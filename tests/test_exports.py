@@ -136,62 +136,49 @@ def test_octave_loader_closes_the_loop_with_pythons_poles_and_norms(hover_design
     assert names == list(hover_result.controller.input_labels)
 
 
-@pytest.fixture(scope="module")
-def two_point_schedule(tmp_path_factory) -> Path:
-    """The `scheduled` preset built on two of its points (0 and 4 m/s), written as a schedule folder."""
-    import copy
-
-    from helirobust.heli.design import DESIGN_DIR, load_design_config, parse_design_config
-    from helirobust.heli.schedule import build_schedule, write_schedule
-    raw = copy.deepcopy(load_design_config("scheduled").raw)
-    raw["schedule"]["speeds"] = [0.0, 4.0]
-    cfg = parse_design_config(raw, source=str(DESIGN_DIR / "scheduled.toml"), base_dir=DESIGN_DIR,
-                              default_name="scheduled")
-    return write_schedule(build_schedule(cfg), tmp_path_factory.mktemp("schedule") / "two")
-
-
-def test_scheduled_design_exports_its_scheduling_and_every_point(two_point_schedule, tmp_path, capsys):
+def test_scheduled_design_exports_its_scheduling_and_every_point(three_point_schedule, tmp_path, capsys):
     from helirobust.cli import main
     from helirobust.heli.design.exchange import ScheduleExport
-    summary = json.loads((two_point_schedule / "design.json").read_text())["schedule"]
+    summary = json.loads((three_point_schedule / "design.json").read_text())["schedule"]
     for fmt, name in (("json", "export.json"), ("mat", "export.mat")):
-        assert main(["export", "--design", str(two_point_schedule), "--format", fmt, "--out",
+        assert main(["export", "--design", str(three_point_schedule), "--format", fmt, "--out",
                      str(tmp_path / fmt)]) == 0
         s = load_export(tmp_path / fmt / name)
         assert isinstance(s, ScheduleExport)
         assert s.scheduling["variable"] == summary["variable"] == "u" and s.scheduling["unit"] == "m/s"
         assert s.scheduling["values"] == [p["value"] for p in summary["points"]]
-        assert s.scheduling["blending"] == summary["blending"] and len(s.points) == 2
+        assert s.scheduling["blending"] == summary["blending"] and len(s.points) == 3
         for i, p in enumerate(s.points):
             # each point is that point folder's own export, read the same way
-            own = load_export(two_point_schedule / "points" / f"p{i}" / "export.json")
+            own = load_export(three_point_schedule / "points" / f"p{i}" / "export.json")
             _same_system(p.controller, own.controller)
             assert p.content_sha256 == own.content_sha256 == s.scheduling["point_sha256"][i]
             assert p.trim["states"]["u"] == pytest.approx(s.scheduling["values"][i])
     capsys.readouterr()
-    assert main(["export", "--design", str(two_point_schedule), "--format", "c", "--out", str(tmp_path / "c")]) == 2
+    # C code of a schedule of continuous point controllers needs the rate (tests/test_export_schedule.py has the rest)
+    assert main(["export", "--design", str(three_point_schedule), "--format", "c", "--out", str(tmp_path / "c")]) == 2
     err = capsys.readouterr().err
-    assert "scheduled design" in err and "points" in err and not (tmp_path / "c").exists()
+    assert "--rate" in err and "continuous" in err and not (tmp_path / "c").exists()
 
 
-def test_octave_loader_reads_a_scheduled_export(two_point_schedule, tmp_path, capsys):
+def test_octave_loader_reads_a_scheduled_export(three_point_schedule, tmp_path, capsys):
     exe = _octave()
     if exe is None:
         pytest.skip("GNU Octave with its control package is not installed and scripts/ensure-octave could not "
                     "install it (needs root and apt-get)")
     from helirobust.cli import main
-    assert main(["export", "--design", str(two_point_schedule), "--format", "octave", "--out",
+    assert main(["export", "--design", str(three_point_schedule), "--format", "octave", "--out",
                  str(tmp_path / "o")]) == 0
     script = ("d = load_helirobust_design(pwd, true);"
               "printf('KIND %s %d %s\\n', d.kind, numel(d.points), d.scheduling.variable);"
               "for i = 1:numel(d.points) printf('NORM %.17g\\n', norm(d.points{i}.CL, inf)); end")
     run = subprocess.run([exe, "--no-gui", "--quiet", "--eval", script], cwd=tmp_path / "o", capture_output=True,
                          text=True, timeout=300)
-    assert "KIND scheduled 2 u" in run.stdout, run.stdout + run.stderr
+    assert "KIND scheduled 3 u" in run.stdout, run.stdout + run.stderr
     norms = [float(ln.split()[1]) for ln in run.stdout.splitlines() if ln.startswith("NORM ")]
     # Python's verified closed-loop norm of each point design (its design.json)
-    expected = [json.loads((two_point_schedule / "points" / f"p{i}" / "design.json").read_text())["achieved_norm"]
-                for i in range(2)]
+    expected = [json.loads((three_point_schedule / "points" / f"p{i}" / "design.json").read_text())["achieved_norm"]
+                for i in range(3)]
     assert norms == pytest.approx(expected, rel=1e-3)
 
 

@@ -85,7 +85,8 @@ RANKS = {
     "helirobust.heli.design.config": 10.1,
     "helirobust.heli.design.run": 10.2,
     "helirobust.heli.design.exchange": 10.2,  # the self-describing export (export.json, export.mat) and its reader
-    "helirobust.heli.design.controller_code": 10.2,  # C99 and Python code of a discrete controller
+    "helirobust.heli.design.controller_code": 10.2,  # what the C99 and Python code of a controller hold
+    "helirobust.heli.design.code_render": 10.25,  # the C99 and Python text of it
     "helirobust.heli.design.folder": 10.3,
     "helirobust.heli.flight._kernel": 10,
     "helirobust.heli.flight.results": 10,
@@ -106,6 +107,7 @@ RANKS = {
     "helirobust.heli.multi_parameter_robustness": 11.55,
     "helirobust.heli.flight.design_flight": 11,
     "helirobust.heli.schedule": 11,
+    "helirobust.heli.folder_code": 11.7,  # the code of a design folder (with its stabilizer) or a schedule folder
     "helirobust.campaign": 11.6,  # the package: a lazy index of the names below
     # The campaign package, in import order: the shared words; the campaign's data model; the evaluator
     # interface (which checks a campaign against its evaluator) and the helicopter evaluator's options, checks

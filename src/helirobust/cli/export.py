@@ -1,11 +1,14 @@
 """``helirobust export``: take a design out of the tool (docs/exports.md).
 
-``export --design DIR --format json|mat|octave|c|python --out OUT [--precision double|float] [--rate HZ]``:
-``json``/``mat`` write the self-describing export (``export.json``/``export.mat``; for a scheduled design the
-scheduling and every point's export), ``octave`` writes
+``export --design DIR --format json|mat|octave|c|python --out OUT [--precision double|float] [--rate HZ]
+[--no-stabilizer]``: ``json``/``mat`` write the self-describing export (``export.json``/``export.mat``; for a
+scheduled design the scheduling and every point's export), ``octave`` writes
 ``export.mat`` with ``load_helirobust_design.m``, ``c`` writes ``helirobust_controller.h`` and ``.c`` (C99), and
-``python`` writes ``helirobust_controller.py`` (standard library only). The files are written into a new folder
-swapped in at once (nothing half-written on any failure); an existing ``OUT`` must be a folder.
+``python`` writes ``helirobust_controller.py`` (standard library only). The code of a design that drives only
+the cyclics holds the heading-heave stabilizer too (``--no-stabilizer`` leaves it out); the code of a schedule
+folder is the scheduled controller (every point, the blending; :mod:`helirobust.heli.folder_code`). The files
+are written into a new folder swapped in at once (nothing half-written on any failure); an existing ``OUT``
+must be a folder.
 """
 
 from __future__ import annotations
@@ -30,6 +33,9 @@ def register(subparsers) -> None:
                    help="C code: the type hr_real (default double)")
     add_numeric(p, "--rate", Range(0.0, 1e6, lo_open=True, unit="Hz"), default=None, metavar="HZ",
                 help="C/Python code of a continuous-only design: discretize at this rate (zero-order hold)")
+    p.add_argument("--no-stabilizer", action="store_true",
+                   help="C/Python code of a design that drives only the cyclics: leave out the heading-heave "
+                        "stabilizer (collective and tail rotor then belong to another loop)")
     p.set_defaults(func=_cmd_export)
 
 
@@ -39,9 +45,10 @@ def _files(args) -> dict[str, str | bytes]:
 
     from ..errors import InputError
     from ..heli.design import load_design
-    from ..heli.design.controller_code import controller_code, render_c, render_python
+    from ..heli.design.code_render import render_c, render_python
     from ..heli.design.exchange import write_export
     from ..heli.design.folder import OCTAVE_LOADER
+    from ..heli.folder_code import folder_code, schedule_export_data
     from ..heli.schedule.folder import is_schedule_folder, load_schedule
 
     if args.format not in FORMATS:
@@ -54,13 +61,8 @@ def _files(args) -> dict[str, str | bytes]:
     if not Path(args.design).is_dir():
         raise InputError("--design", f"no such design folder: {args.design}")
     schedule = is_schedule_folder(args.design)
-    if schedule and args.format in ("c", "python"):
-        raise InputError("--design", f"{args.design} is a scheduled design: code is generated for one design; "
-                                     f"export one of its points (--design {Path(args.design) / 'points' / 'p0'}, "
-                                     "...)")
-    loaded = None if schedule else load_design(args.design)
     if args.format in ("json", "mat", "octave"):
-        body = _schedule_export(load_schedule(args.design)) if schedule else loaded.export_data()
+        body = schedule_export_data(load_schedule(args.design)) if schedule else load_design(args.design).export_data()
         with tempfile.TemporaryDirectory() as tmp:
             write_export(body, tmp)
             names = {"json": ["export.json"], "mat": ["export.mat"], "octave": ["export.mat"]}[args.format]
@@ -68,23 +70,15 @@ def _files(args) -> dict[str, str | bytes]:
         if args.format == "octave":
             out["load_helirobust_design.m"] = OCTAVE_LOADER.read_text(encoding="utf-8")
         return out
-    code = controller_code(loaded.export, rate_hz=rate)
-    print(f"controller of {code.design!r}: {code.nx} states at {1 / code.dt:g} Hz, {code.realization.form} "
+    code = folder_code(args.design, rate_hz=rate, stabilizer=not args.no_stabilizer)
+    what = f"{code.schedule.npts}-point scheduled controller" if code.schedule is not None else "controller"
+    print(f"{what} of {code.design!r}: {code.nx} states at {1 / code.dt:g} Hz, {code.realization.form} "
           f"realization, cond(T) = {code.realization.condition:.3g}")
+    for b in code.blocks:
+        print(f"  {b.name}: {b.states[1] - b.states[0]} states, {b.form}, cond(T) = {b.condition:.3g}")
     if args.format == "c":
         return dict(render_c(code, precision=args.precision))
     return {"helirobust_controller.py": render_python(code)}
-
-
-def _schedule_export(sched) -> dict:
-    """The export of a schedule folder: its scheduling and every point design's export."""
-    from .. import __version__
-    from ..heli.design.exchange import build_schedule_export
-
-    s = sched.summary
-    return build_schedule_export(name=sched.name, description=str(s.get("description", "")),
-                                 source=s.get("source"), schedule=s["schedule"],
-                                 points=[p.export_data() for p in sched.points], version=__version__)
 
 
 def _cmd_export(args) -> int:

@@ -1,5 +1,7 @@
-"""A design's discrete controller as code for a flight computer: C99 (:func:`render_c`) and dependency-free
-Python (:func:`render_python`), from one :class:`ControllerCode`.
+"""A design's discrete controller as code for a flight computer: everything the C99 and Python code
+(:mod:`.code_render`) hold, as one :class:`ControllerCode` (:func:`controller_code` for one design, with
+the heading-heave stabilizer beside it where the design leaves the collective and tail rotor free;
+:func:`scheduled_code` for a scheduled controller).
 
 The code runs on absolute signals: it takes the measured channels and the references as a flight computer
 has them (SI units), forms the controller input ``v`` with the convention of the export (docs/exports.md:
@@ -11,23 +13,34 @@ anti-windup is conditional integration: while a command is clipped, the states o
 than :data:`SLOW_MODE_RAD_S`, :func:`helirobust.robust.realization.slow_modes`) are held. It is off by
 default, and then the update is the one of the nonlinear flight
 (:mod:`helirobust.heli.flight`), which clips the command and leaves the controller state alone. The
-realization is the scaled real modal form (or the Schur form) for accuracy in single precision.
+realization is the scaled real modal form (or the Schur form) for accuracy in single precision, each
+controller of the code (a block) in its own.
+
+A scheduled controller's code runs the law of :class:`helirobust.heli.flight.scheduled.ScheduledController`
+and of the nonlinear flight's kernel (:mod:`helirobust.heli.flight._kernel`): every point's controllers at every
+sample, the low-pass filtered scheduling variable, piecewise-linear weights of the two neighbouring points,
+the trim interpolated with them, and the point outputs blended, or their increments summed into a held
+command (the velocity form, Kaminer, Pascoal, Khargonekar & Coleman, Automatica 31(8), 1995).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Mapping
 
 import numpy as np
 
 from ...errors import InputError
 from ...robust.discretize import discretize
 from ...robust.realization import Realization, modal_realization, slow_modes
-from ..signals import unit
+from ..flight.controllers import LoopController
+from ..flight.scheduled import ScheduledController, blend_weights
+from ..signals import NONLINEAR_STATES
 from .exchange import DesignExport
 
-__all__ = ["ControllerCode", "controller_code", "render_c", "render_python", "SLOW_MODE_RAD_S"]
+__all__ = ["ControllerCode", "CodeSchedule", "CodeBlock", "CodeState", "controller_code", "scheduled_code",
+           "SLOW_MODE_RAD_S"]
 
 #: Modes of the controller slower than this (rad/s; ``|z| > exp(-SLOW_MODE_RAD_S dt)``) are held by the
 #: anti-windup while a command is clipped: the integrators and near-integrators of the weights.
@@ -35,8 +48,66 @@ SLOW_MODE_RAD_S = 1.0
 
 
 @dataclass(frozen=True)
+class CodeSchedule:
+    """The scheduling of a scheduled controller's code (:func:`scheduled_code`), the law of
+    :class:`~helirobust.heli.flight.scheduled.ScheduledController`.
+
+    Attributes
+    ----------
+    variable : str
+        The scheduling variable (a measured channel, absolute; the step function takes it as ``sched``).
+    values : numpy.ndarray (n_points)
+        Its values at the design points, increasing.
+    filter_tau_s, alpha : float
+        Time constant (s) of the first-order low-pass on the variable and its coefficient
+        ``s += alpha (sched - s)`` at the sample time (1: no filter); the first sample sets ``s = sched``.
+    blending : {"increments", "outputs"}
+        What the weights act on (:data:`~helirobust.heli.flight.scheduled.BLENDINGS`).
+    measured_trims : numpy.ndarray (n_points, n_meas)
+        Each point's trim of the measured channels (absolute).
+    command_trims : numpy.ndarray (n_points, n_u)
+        Each point's trim command (absolute, rad).
+    """
+
+    variable: str
+    values: np.ndarray
+    filter_tau_s: float
+    alpha: float
+    blending: str
+    measured_trims: np.ndarray
+    command_trims: np.ndarray
+
+    @property
+    def npts(self) -> int:
+        return int(self.values.size)
+
+    def weights(self, s: float) -> np.ndarray:
+        """Weights of the points at the filtered value ``s``
+        (:func:`~helirobust.heli.flight.scheduled.blend_weights`)."""
+        return blend_weights(self.values, s)
+
+
+@dataclass(frozen=True)
+class CodeBlock:
+    """One controller of the code (a point's design controller, a heading-heave stabilizer): its name, its
+    point (0 for one design), where its states, inputs and outputs sit in the stacked realization, and its
+    realization's form and conditioning."""
+
+    name: str
+    point: int
+    states: tuple[int, int]
+    inputs: tuple[int, int]
+    outputs: tuple[int, int]
+    form: str
+    condition: float
+
+
+@dataclass(frozen=True)
 class ControllerCode:
     """Everything the generated code holds, in its realization.
+
+    The controllers of the code (one design's controller, the heading-heave stabilizer beside it, or every
+    point's controllers of a schedule) are stacked block-diagonally, each block in its own realization.
 
     Attributes
     ----------
@@ -44,23 +115,30 @@ class ControllerCode:
     dt : float
         Sample time (s).
     realization : Realization
-        ``A``, ``B``, ``C``, ``D`` of the code and the transformation from the design's realization.
+        ``A``, ``B``, ``C``, ``D`` of the code (block diagonal over :attr:`blocks`) and the transformation
+        from the design's realization; ``condition`` is the largest of the blocks'.
     slow : numpy.ndarray of bool (nx)
         The states the anti-windup holds while a command is clipped.
     measured : tuple of str
         The measured channels, in the order of the step function's ``meas`` array (absolute values).
     measured_trim : numpy.ndarray
-        Their trim values.
+        Their trim values (of the first point for a schedule).
     references : tuple of str
-        The tracked channels, in the order of the ``ref`` array (absolute references).
+        The channels with a reference, in the order of the ``ref`` array (absolute references).
     inputs : tuple of (str, int, int)
         Per controller input: its name, the index into ``meas`` and the index into ``ref`` (-1: a measurement).
     commands : tuple of str
         The actuator commands, in the order of ``cmd``.
     command_trim, command_min, command_max : numpy.ndarray
-        Trim command and limits (absolute, rad; infinite where the design has none).
+        Trim command (of the first point for a schedule) and limits (absolute, rad; infinite where none).
     content_sha256, version : str
         Of the export it was generated from.
+    outputs : tuple of (str, int, int)
+        Per controller output: its name (``<block>.<command>``), the index into ``cmd`` it is added to and
+        its point.
+    blocks : tuple of CodeBlock
+    schedule : CodeSchedule or None
+        None for one design.
     """
 
     design: str
@@ -77,40 +155,177 @@ class ControllerCode:
     command_max: np.ndarray
     content_sha256: str
     version: str
+    outputs: tuple[tuple[str, int, int], ...] = ()
+    blocks: tuple[CodeBlock, ...] = ()
+    schedule: CodeSchedule | None = None
 
     @property
     def nx(self) -> int:
         return self.realization.A.shape[0]
 
-    def initial_state(self) -> np.ndarray:
-        """The state at the trim (zero)."""
-        return np.zeros(self.nx)
+    def initial_state(self) -> CodeState:
+        """The state at the trim: zero controller state, no blended sum yet, the filter not started."""
+        return CodeState(np.zeros(self.nx), np.zeros(len(self.commands)), np.zeros(len(self.outputs)), 0.0, False)
 
-    def step(self, x: np.ndarray, meas, ref, *, anti_windup: bool = False) -> tuple[np.ndarray, np.ndarray]:
-        """One sample in numpy, the same arithmetic as the generated code: ``(x_next, cmd)``."""
+    def step(self, state: CodeState, meas, ref, sched: float | None = None, *,
+             anti_windup: bool = False) -> tuple[CodeState, np.ndarray]:
+        """One sample in numpy, the same arithmetic as the generated code: ``(next state, cmd)``; ``sched`` is
+        the measured scheduling variable (absolute) of a scheduled controller."""
         meas, ref = np.asarray(meas, dtype=float), np.asarray(ref, dtype=float)
-        v = np.array([ref[r] - meas[m] if r >= 0 else meas[m] - self.measured_trim[m] for _, m, r in self.inputs])
-        R = self.realization
-        u = self.command_trim + (R.C @ x + R.D @ v)
+        R, sc = self.realization, self.schedule
+        s, started, usum, yprev = state.sched, state.started, state.usum.copy(), state.yprev.copy()
+        if sc is not None:
+            if sched is None:
+                raise InputError("sched", f"the scheduled controller needs the measured {sc.variable}")
+            s = float(sched) if not started else s + sc.alpha * (float(sched) - s)
+            started = True
+            w = sc.weights(s)
+            ytrim, utrim = w @ sc.measured_trims, w @ sc.command_trims
+        else:
+            w, ytrim, utrim = np.ones(1), self.measured_trim, self.command_trim
+        x = state.x
+        v = np.array([ref[r] - meas[m] if r >= 0 else meas[m] - ytrim[m] for _, m, r in self.inputs])
+        y = R.C @ x + R.D @ v
+        u = utrim.copy()
+        for o, (_, c, p) in enumerate(self.outputs):
+            if sc is not None and sc.blending == "increments":
+                usum[c] += w[p] * (y[o] - yprev[o])
+            elif sc is not None:
+                u[c] += w[p] * y[o]
+            else:
+                u[c] += y[o]
+        yprev = y
+        if sc is not None and sc.blending == "increments":
+            u = u + usum
         cmd = np.clip(u, self.command_min, self.command_max)
         xn = x + ((R.A - np.eye(self.nx)) @ x + R.B @ v)
         if anti_windup and np.any(cmd != u):
             xn[self.slow] = x[self.slow]
-        return xn, cmd
+        return CodeState(xn, usum, yprev, s, started), cmd
 
-    def run(self, meas_seq, ref_seq, *, anti_windup: bool = False) -> np.ndarray:
-        """The commands (n, nu) for sequences of measurements (n, n_meas) and references (n, n_ref)."""
-        x = self.initial_state()
+    def run(self, meas_seq, ref_seq, sched_seq=None, *, anti_windup: bool = False) -> np.ndarray:
+        """The commands (n, nu) for sequences of measurements (n, n_meas), references (n, n_ref) and, for a
+        scheduled controller, scheduling values (n)."""
+        st = self.initial_state()
+        meas_seq, ref_seq = np.atleast_2d(meas_seq), np.atleast_2d(ref_seq)
+        sched_seq = [None] * len(meas_seq) if sched_seq is None else np.asarray(sched_seq, dtype=float)
         out = []
-        for m, r in zip(np.atleast_2d(meas_seq), np.atleast_2d(ref_seq)):
-            x, c = self.step(x, m, r, anti_windup=anti_windup)
+        for m, r, s in zip(meas_seq, ref_seq, sched_seq):
+            st, c = self.step(st, m, r, s, anti_windup=anti_windup)
             out.append(c)
         return np.array(out)
 
 
+@dataclass(frozen=True)
+class CodeState:
+    """The state of :meth:`ControllerCode.step`: controller state ``x``, the held sum of blended increments
+    ``usum`` (per command), the last outputs ``yprev``, the filtered scheduling variable and whether the filter
+    has started (what the C ``hr_state`` holds)."""
+
+    x: np.ndarray
+    usum: np.ndarray
+    yprev: np.ndarray
+    sched: float
+    started: bool
+
+
+@dataclass(frozen=True)
+class _Block:
+    """A controller before realization: discrete matrices, input labels, driven commands, its point."""
+
+    name: str
+    point: int
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    inputs: tuple[str, ...]
+    outputs: tuple[str, ...]
+
+
+def _channel(label: str) -> tuple[str, bool]:
+    """``(channel, is_error)`` of a controller input named by the convention (``e_<ch>`` or ``<ch>``)."""
+    if label.startswith("e_") and label[2:] in NONLINEAR_STATES:
+        return label[2:], True
+    return label, False
+
+
+def _check_stable(b: _Block) -> None:
+    """Refuse a block with a pole on or outside the unit circle, other than an exact integrator (z = 1, the
+    LQI stabilizer's integrators, held by the anti-windup)."""
+    if not b.A.size:
+        return
+    z = np.linalg.eigvals(b.A)
+    bad = z[(np.abs(z) >= 1.0) & (np.abs(z - 1.0) > 1e-9)]
+    if bad.size:
+        rho = float(np.max(np.abs(bad)))
+        raise InputError("controller", f"the discrete controller {b.name!r} is not stable (pole |z| = {rho:.6g} "
+                                       ">= 1): code for a flight computer needs a stable controller")
+
+
+def _assemble(blocks: list[_Block], *, design: str, dt: float, trims: list[tuple[Mapping, Mapping]],
+              limits: Mapping[str, tuple[float, float]], references: tuple[str, ...], slow_mode_rad_s: float,
+              content_sha256: str, version: str, schedule: dict | None = None) -> ControllerCode:
+    """Realize each block (:func:`modal_realization`), stack them, and wire the inputs, outputs and trims.
+
+    ``trims``: per point, ``(states, inputs)`` mappings of absolute trim values; ``limits``: command ->
+    ``(min, max)``; ``references``: the reference channels first in ``ref`` (further error channels follow);
+    ``schedule``: ``variable``, ``values``, ``filter_tau_s``, ``alpha``, ``blending`` of a scheduled controller.
+    """
+    for b in blocks:
+        _check_stable(b)
+    reals = [modal_realization(b.A, b.B, b.C, b.D) for b in blocks]
+    labels = [lab for b in blocks for lab in b.inputs]
+    measured = tuple(dict.fromkeys(_channel(lab)[0] for lab in labels))
+    refs = tuple(dict.fromkeys(list(references) + [c for c, e in map(_channel, labels) if e]))
+    ins = tuple((lab, measured.index(_channel(lab)[0]), refs.index(_channel(lab)[0]) if _channel(lab)[1] else -1)
+                for lab in labels)
+    cmds = tuple(dict.fromkeys(o for b in blocks for o in b.outputs))
+    outs = tuple((f"{b.name}.{o}", cmds.index(o), b.point) for b in blocks for o in b.outputs)
+    nx = sum(r.A.shape[0] for r in reals)
+    nv, ny = len(labels), len(outs)
+    A, B, C, D, T = np.zeros((nx, nx)), np.zeros((nx, nv)), np.zeros((ny, nx)), np.zeros((ny, nv)), np.zeros((nx, nx))
+    slow = np.zeros(nx, dtype=bool)
+    info, ix, iv, iy = [], 0, 0, 0
+    for b, r in zip(blocks, reals):
+        n, m, p = r.A.shape[0], r.B.shape[1], r.D.shape[0]
+        A[ix:ix + n, ix:ix + n], B[ix:ix + n, iv:iv + m], T[ix:ix + n, ix:ix + n] = r.A, r.B, r.T
+        C[iy:iy + p, ix:ix + n], D[iy:iy + p, iv:iv + m] = r.C, r.D
+        slow[ix:ix + n] = slow_modes(r.A, radius=math.exp(-float(slow_mode_rad_s) * dt)) if n else slow[ix:ix]
+        info.append(CodeBlock(b.name, b.point, (ix, ix + n), (iv, iv + m), (iy, iy + p), r.form, r.condition))
+        ix, iv, iy = ix + n, iv + m, iy + p
+    forms = dict.fromkeys(r.form for r in reals if r.form != "static")
+    R = Realization(A, B, C, D, T, "/".join(forms) or "static", max(r.condition for r in reals))
+    ytrims = np.array([[st.get(c, 0.0) for c in measured] for st, _ in trims], dtype=float)
+    utrims = np.array([[ut.get(c, 0.0) for c in cmds] for _, ut in trims], dtype=float)
+    lo = np.array([limits[c][0] if c in limits else -math.inf for c in cmds], dtype=float)
+    hi = np.array([limits[c][1] if c in limits else math.inf for c in cmds], dtype=float)
+    sched = None
+    if schedule is not None:
+        sched = CodeSchedule(variable=str(schedule["variable"]), values=np.asarray(schedule["values"], dtype=float),
+                             filter_tau_s=float(schedule["filter_tau_s"]), alpha=float(schedule["alpha"]),
+                             blending=str(schedule["blending"]), measured_trims=ytrims, command_trims=utrims)
+        if sched.variable not in measured:
+            raise InputError("schedule.variable", f"the scheduling variable {sched.variable!r} is not measured by "
+                                                  f"the point controllers (they measure {', '.join(measured)})")
+    return ControllerCode(design=design, dt=dt, realization=R, slow=slow, measured=measured,
+                          measured_trim=ytrims[0], references=refs, inputs=ins, commands=cmds,
+                          command_trim=utrims[0], command_min=lo, command_max=hi, content_sha256=content_sha256,
+                          version=version, outputs=outs, blocks=tuple(info), schedule=sched)
+
+
+def _loop_block(c: LoopController, name: str, point: int, dt: float) -> _Block:
+    """A :class:`LoopController` at sample time ``dt`` (zero-order hold of a continuous one, exactly as the
+    nonlinear flight discretizes it)."""
+    A, B, C, D = (np.array(m, dtype=float) for m in c.discretized(dt))
+    return _Block(name, point, A, B, C, D, tuple(ci.label for ci in c.mapping.inputs), tuple(c.mapping.outputs))
+
+
 def controller_code(export: DesignExport, *, rate_hz: float | None = None,
-                    slow_mode_rad_s: float = SLOW_MODE_RAD_S) -> ControllerCode:
-    """The :class:`ControllerCode` of an export's discrete controller.
+                    slow_mode_rad_s: float = SLOW_MODE_RAD_S, stabilizer: LoopController | None = None,
+                    input_limits: Mapping[str, tuple[float, float]] | None = None) -> ControllerCode:
+    """The :class:`ControllerCode` of an export's discrete controller, and of the heading-heave stabilizer
+    beside it when one is given.
 
     Parameters
     ----------
@@ -121,6 +336,13 @@ def controller_code(export: DesignExport, *, rate_hz: float | None = None,
         get another rate.
     slow_mode_rad_s : float
         The anti-windup holds the modes slower than this (rad/s).
+    stabilizer : LoopController, optional
+        A second controller in the same step function (the heading-heave LQI of a design that drives only the
+        cyclics, :func:`helirobust.heli.baselines.heading_heave_stabilizer`), discretized at the sample time
+        with a zero-order hold as the nonlinear flight does.
+    input_limits : mapping, optional
+        Command -> ``(min, max)`` (absolute, rad) for the commands the export has no limits of (the
+        stabilizer's).
 
     Raises
     ------
@@ -143,270 +365,43 @@ def controller_code(export: DesignExport, *, rate_hz: float | None = None,
                                        f"give --rate {1 / dt:g}")
         A, B, C, D = (np.asarray(m, dtype=float) for m in (K.A, K.B, K.C, K.D))
     Kc = export.controller
-    if A.size:
-        rho = float(np.max(np.abs(np.linalg.eigvals(A))))
-        if rho >= 1.0:
-            raise InputError("controller", f"the discrete controller is not stable (largest pole |z| = {rho:.6g} "
-                                           ">= 1): code for a flight computer needs a stable controller")
-    R = modal_realization(A, B, C, D)
-    slow = slow_modes(R.A, radius=math.exp(-float(slow_mode_rad_s) * dt))
-    tracked = tuple(export.tracked)
-    measured = tuple(dict.fromkeys(n[2:] if n.startswith("e_") and n[2:] in tracked else n
-                                   for n in Kc.input_labels))
-    ins = tuple((n, measured.index(n[2:] if n.startswith("e_") and n[2:] in tracked else n),
-                 tracked.index(n[2:]) if n.startswith("e_") and n[2:] in tracked else -1) for n in Kc.input_labels)
+    blocks = [_Block("K", 0, A, B, C, D, tuple(Kc.input_labels), tuple(Kc.output_labels))]
+    if stabilizer is not None:
+        blocks.append(_loop_block(stabilizer, stabilizer.name or "stabilizer", 0, dt))
     trim = export.trim
-    ytrim = np.array([trim["states"].get(c, 0.0) if trim else 0.0 for c in measured], dtype=float)
-    cmds = tuple(Kc.output_labels)
-    utrim = np.array([trim["inputs"].get(c, 0.0) if trim else 0.0 for c in cmds], dtype=float)
-    lim = export.actuator_limits or {}
-    lo = np.array([lim[c]["min"] if c in lim else -math.inf for c in cmds])
-    hi = np.array([lim[c]["max"] if c in lim else math.inf for c in cmds])
-    return ControllerCode(design=str(export.data["provenance"]["design"]), dt=dt, realization=R, slow=slow,
-                          measured=measured, measured_trim=ytrim, references=tracked, inputs=ins, commands=cmds,
-                          command_trim=utrim, command_min=lo, command_max=hi,
-                          content_sha256=export.content_sha256, version=export.version)
+    limits = {c: (v["min"], v["max"]) for c, v in (export.actuator_limits or {}).items()}
+    limits = {**dict(input_limits or {}), **limits}
+    return _assemble(blocks, design=str(export.data["provenance"]["design"]), dt=dt,
+                     trims=[(trim["states"], trim["inputs"]) if trim else ({}, {})], limits=limits,
+                     references=tuple(export.tracked), slow_mode_rad_s=slow_mode_rad_s,
+                     content_sha256=export.content_sha256, version=export.version)
 
 
-# ---------------------------------------------------------------------------------------------------------------
-# C99
-# ---------------------------------------------------------------------------------------------------------------
+def scheduled_code(schedule: ScheduledController, *, dt: float, input_limits: Mapping[str, tuple[float, float]],
+                   design: str, content_sha256: str, version: str, references: tuple[str, ...] = (),
+                   slow_mode_rad_s: float = SLOW_MODE_RAD_S) -> ControllerCode:
+    """The :class:`ControllerCode` of a scheduled controller: every point's controllers at sample time ``dt``
+    (s), each point's trim, and the scheduling law of :class:`ScheduledController` (low-pass on the measured
+    variable, piecewise-linear weights of the two neighbouring points, the trim interpolated with them, the
+    point outputs or their increments blended).
 
-def _c_num(x: float) -> str:
-    if math.isinf(x):
-        return "HR_INF" if x > 0 else "-HR_INF"
-    return repr(float(x))
+    ``input_limits``: command -> ``(min, max)`` (absolute, rad); ``references``: the tracked channels, first in
+    ``ref``; ``content_sha256``: of the schedule's export.
 
-
-def _c_array(name: str, M: np.ndarray, rows: int, cols: int | None = None) -> str:
-    """A static const array (at least one element: C has no zero-size arrays)."""
-    if cols is None:
-        vals = [_c_num(v) for v in np.asarray(M).ravel()] or ["0.0"]
-        return f"static const hr_real {name}[{max(rows, 1)}] = {{{', '.join(vals)}}};\n"
-    body = []
-    for i in range(max(rows, 1)):
-        row = [_c_num(M[i, j]) for j in range(cols)] if i < rows else []
-        body.append("    {" + ", ".join(row or ["0.0"]) + "}")
-    return f"static const hr_real {name}[{max(rows, 1)}][{max(cols, 1)}] = {{\n" + ",\n".join(body) + "\n};\n"
-
-
-def _signal_doc(names, values=None, what="") -> str:
-    lines = []
-    for i, n in enumerate(names):
-        extra = f", {what} {values[i]:.17g}" if values is not None else ""
-        lines.append(f" *   [{i}] {n} ({unit(n) or 'unit as designed'}{extra})")
-    return "\n".join(lines) if lines else " *   (none)"
-
-
-def _header_comment(code: ControllerCode, lang_note: str) -> str:
-    R = code.realization
-    lims = ", ".join(f"{c} [{_c_num(lo)}, {_c_num(hi)}] rad" for c, lo, hi in
-                     zip(code.commands, code.command_min, code.command_max))
-    return f"""helirobust {code.version}: discrete controller of design '{code.design}'
- * (export content sha256 {code.content_sha256}).
- * {lang_note}
- *
- * Sample time {code.dt:.17g} s ({1 / code.dt:g} Hz); {code.nx} states, {R.form} realization,
- * cond(T) = {R.condition:.3g}.
- * All signals are SI (m/s, rad/s, rad, m). Call step once per sample, with the measurements of that sample.
- *
- * meas: the measured channels, ABSOLUTE values as the sensors give them:
-{_signal_doc(code.measured, code.measured_trim, "trim")}
- * ref: the references of the tracked channels, ABSOLUTE values:
-{_signal_doc(code.references)}
- * cmd: the actuator commands, ABSOLUTE, clipped to the limits:
-{_signal_doc(code.commands, code.command_trim, "trim")}
- * limits: {lims or 'none'}
- *
- * Convention (docs/exports.md): positive feedback u = K v on deviations from the trim; v[i] is the tracking
- * error ref - meas of a tracked channel or the measurement minus its trim; cmd = sat(trim + u).
- * State update x+ = x + ((A - I) x + B v). Anti-windup (conditional integration): while a command is
- * clipped, the {int(code.slow.sum())} states of the modes slower than the slow-mode bound (SLOW[i] = 1) are held.
- * With anti_windup = 0 (the default) the state ignores the clipping: the plain controller, as the
- * helirobust nonlinear flight runs it (docs/exports.md has the measured recovery of both)."""
-
-
-def render_c(code: ControllerCode, *, precision: str = "double", prefix: str = "helirobust_controller"
-             ) -> dict[str, str]:
-    """The C99 header and source: ``{"<prefix>.h": ..., "<prefix>.c": ...}``.
-
-    Fixed-size arrays, no dynamic memory, no library beyond ``<math.h>``-free arithmetic. ``hr_real`` is
-    ``double`` or ``float`` (``precision``; ``-DHR_REAL=float`` at compile time overrides it).
+    Raises
+    ------
+    InputError
+        A point controller that is not stable (field ``controller``), a scheduling variable that no controller
+        measures.
     """
-    if precision not in ("double", "float"):
-        raise InputError("--precision", f"must be 'double' or 'float', got {precision!r}")
-    R = code.realization
-    nx, nv, nu = code.nx, len(code.inputs), len(code.commands)
-    nm, nr = len(code.measured), len(code.references)
-    guard = prefix.upper().replace("-", "_") + "_H"
-    h = f"""/* {_header_comment(code, "C99, fixed-size arrays, no dynamic memory.")}
- */
-#ifndef {guard}
-#define {guard}
-
-#ifndef HR_REAL
-#define HR_REAL {precision}
-#endif
-typedef HR_REAL hr_real;
-
-#define HR_NX {nx}          /* controller states */
-#define HR_NV {nv}          /* controller inputs v */
-#define HR_NMEAS {nm}       /* measured channels (meas) */
-#define HR_NREF {nr}        /* references (ref) */
-#define HR_NU {nu}          /* actuator commands (cmd) */
-#define HR_SAMPLE_TIME_S {code.dt!r}
-
-typedef struct {{
-    hr_real x[HR_NX > 0 ? HR_NX : 1];   /* controller state (zero at the trim) */
-    int anti_windup;                     /* 1: hold the slow states while a command is clipped; 0 (default):
-                                            the plain controller, as the helirobust nonlinear flight runs it */
-}} hr_state;
-
-/* The state at the trim, anti-windup off. */
-void hr_init(hr_state *s);
-
-/* One sample: meas[HR_NMEAS] and ref[HR_NREF] in, cmd[HR_NU] out (absolute, SI; see above). */
-void hr_step(hr_state *s, const hr_real meas[], const hr_real ref[], hr_real cmd[]);
-
-#endif
-"""
-    vlines = []
-    for i, (name, m, r) in enumerate(code.inputs):
-        vlines.append(f"    v[{i}] = ref[{r}] - meas[{m}];  /* {name} */" if r >= 0 else
-                      f"    v[{i}] = meas[{m}] - MEAS_TRIM[{m}];  /* {name} */")
-    c = f"""/* {_header_comment(code, "C99 source; see the header.")}
- */
-#include "{prefix}.h"
-
-#define HR_INF ((hr_real)1e300 * (hr_real)1e300)
-
-{_c_array("A_MINUS_I", R.A - np.eye(nx), nx, nx)}{_c_array("B", R.B, nx, nv)}\
-{_c_array("C", R.C, nu, nx)}{_c_array("D", R.D, nu, nv)}\
-{_c_array("MEAS_TRIM", code.measured_trim, nm)}\
-{_c_array("CMD_TRIM", code.command_trim, nu)}{_c_array("CMD_MIN", code.command_min, nu)}\
-{_c_array("CMD_MAX", code.command_max, nu)}\
-static const unsigned char SLOW[HR_NX > 0 ? HR_NX : 1] = {{{", ".join(str(int(b)) for b in code.slow) or "0"}}};
-
-void hr_init(hr_state *s)
-{{
-    int i;
-    for (i = 0; i < HR_NX; ++i) {{
-        s->x[i] = 0;
-    }}
-    s->anti_windup = 0;
-}}
-
-void hr_step(hr_state *s, const hr_real meas[], const hr_real ref[], hr_real cmd[])
-{{
-    hr_real v[HR_NV > 0 ? HR_NV : 1];
-    hr_real u[HR_NU > 0 ? HR_NU : 1];
-    int clipped = 0;
-    hr_real xn[HR_NX > 0 ? HR_NX : 1];
-    hr_real acc;
-    int i, j;
-    (void)ref;
-{chr(10).join(vlines)}
-    for (i = 0; i < HR_NU; ++i) {{
-        acc = 0;
-        for (j = 0; j < HR_NX; ++j) acc += C[i][j] * s->x[j];
-        for (j = 0; j < HR_NV; ++j) acc += D[i][j] * v[j];
-        u[i] = CMD_TRIM[i] + acc;
-        cmd[i] = u[i] < CMD_MIN[i] ? CMD_MIN[i] : (u[i] > CMD_MAX[i] ? CMD_MAX[i] : u[i]);
-        clipped |= cmd[i] != u[i];
-    }}
-    for (i = 0; i < HR_NX; ++i) {{
-        acc = 0;
-        for (j = 0; j < HR_NX; ++j) acc += A_MINUS_I[i][j] * s->x[j];
-        for (j = 0; j < HR_NV; ++j) acc += B[i][j] * v[j];
-        xn[i] = (s->anti_windup && clipped && SLOW[i]) ? s->x[i] : s->x[i] + acc;
-    }}
-    for (i = 0; i < HR_NX; ++i) s->x[i] = xn[i];
-}}
-"""
-    return {f"{prefix}.h": h, f"{prefix}.c": c}
-
-
-# ---------------------------------------------------------------------------------------------------------------
-# Python
-# ---------------------------------------------------------------------------------------------------------------
-
-def _py_list(M: np.ndarray) -> str:
-    M = np.asarray(M, dtype=float)
-    if M.ndim == 1:
-        return "[" + ", ".join(repr(float(x)) for x in M) + "]"
-    return "[\n" + "".join("    [" + ", ".join(repr(float(x)) for x in row) + "],\n" for row in M) + "]"
-
-
-def render_python(code: ControllerCode) -> str:
-    """A dependency-free Python module (standard library only) with the same step function as the C code."""
-    R = code.realization
-    doc = _header_comment(code, "Python, standard library only.").replace(" * ", "").replace(" *", "")
-    inputs = ", ".join(f"({n!r}, {m}, {r})" for n, m, r in code.inputs)
-    return f'''"""{doc}
-
-Use::
-
-    c = Controller()
-    cmd = c.step(meas, ref)    # lists of floats, in the orders MEASURED, REFERENCES and COMMANDS
-"""
-
-INF = float("inf")
-SAMPLE_TIME_S = {code.dt!r}
-MEASURED = {list(code.measured)!r}
-REFERENCES = {list(code.references)!r}
-COMMANDS = {list(code.commands)!r}
-#: Per controller input: name, index into meas, index into ref (-1: a measurement).
-INPUTS = [{inputs}]
-CONTENT_SHA256 = {code.content_sha256!r}
-
-A_MINUS_I = {_py_list(R.A - np.eye(code.nx)) if code.nx else "[]"}
-B = {_py_list(R.B) if code.nx else "[]"}
-C = {_py_list(R.C)}
-D = {_py_list(R.D)}
-SLOW = {[bool(b) for b in code.slow]!r}
-MEAS_TRIM = {_py_list(code.measured_trim)}
-CMD_TRIM = {_py_list(code.command_trim)}
-CMD_MIN = {_py_list(code.command_min).replace("inf", "INF")}
-CMD_MAX = {_py_list(code.command_max).replace("inf", "INF")}
-
-
-class Controller:
-    """The controller state at the trim; ``anti_windup`` as in the C code (off by default)."""
-
-    measured, references, commands = tuple(MEASURED), tuple(REFERENCES), tuple(COMMANDS)
-    inputs = tuple(name for name, _, _ in INPUTS)
-
-    def __init__(self, anti_windup=False):
-        self.anti_windup = bool(anti_windup)
-        self.reset()
-
-    def reset(self):
-        """Back to the trim (zero state)."""
-        self.x = [0.0] * len(A_MINUS_I)
-
-    def step(self, meas, ref):
-        """One sample: absolute measurements and references in, clipped absolute commands out."""
-        x = self.x
-        v = [ref[r] - meas[m] if r >= 0 else meas[m] - MEAS_TRIM[m] for _, m, r in INPUTS]
-        cmd, clipped = [], False
-        for i in range(len(COMMANDS)):
-            acc = 0.0
-            for j in range(len(x)):
-                acc += C[i][j] * x[j]
-            for j in range(len(v)):
-                acc += D[i][j] * v[j]
-            u = CMD_TRIM[i] + acc
-            c = CMD_MIN[i] if u < CMD_MIN[i] else (CMD_MAX[i] if u > CMD_MAX[i] else u)
-            cmd.append(c)
-            clipped = clipped or c != u
-        xn = []
-        for i in range(len(x)):
-            acc = 0.0
-            for j in range(len(x)):
-                acc += A_MINUS_I[i][j] * x[j]
-            for j in range(len(v)):
-                acc += B[i][j] * v[j]
-            xn.append(x[i] if self.anti_windup and clipped and SLOW[i] else x[i] + acc)
-        self.x = xn
-        return cmd
-'''
+    if not isinstance(schedule, ScheduledController):
+        raise InputError("schedule", f"expected a ScheduledController, got {type(schedule).__name__}")
+    dt = float(dt)
+    blocks = [_loop_block(c, f"p{i}.{c.name or f'controller{j}'}", i, dt)
+              for i, pt in enumerate(schedule.points) for j, c in enumerate(pt.controllers)]
+    trims = [(pt.trim.states, pt.trim.inputs) for pt in schedule.points]
+    return _assemble(blocks, design=design, dt=dt, trims=trims, limits=input_limits, references=tuple(references),
+                     slow_mode_rad_s=slow_mode_rad_s, content_sha256=content_sha256, version=version,
+                     schedule={"variable": schedule.variable, "values": schedule.values,
+                               "filter_tau_s": schedule.filter_tau_s, "alpha": schedule.filter_alpha(dt),
+                               "blending": schedule.blending})

@@ -15,7 +15,9 @@ An external controller has
   :data:`~helirobust.heli.signals.NONLINEAR_STATES`; airframe inputs for the commands), and optionally
   ``inputs``, the controller's input names (``e_<ch>``, ``<ch>``) in its order;
 * ``reset()``: back to the trim;
-* ``step(meas, ref)``: absolute measurements and references (SI) in, absolute actuator commands out.
+* ``step(meas, ref)``: absolute measurements and references (SI) in, absolute actuator commands out;
+* for a scheduled controller, ``scheduling_variable`` (a measured channel) and ``step(meas, ref, sched)`` with
+  the measured value of that channel (absolute).
 """
 
 from __future__ import annotations
@@ -30,7 +32,8 @@ import control
 import numpy as np
 
 from ...errors import InputError, UnsupportedError
-from ..design.controller_code import ControllerCode, render_c
+from ..design.code_render import render_c
+from ..design.controller_code import ControllerCode
 from ..model import AUX_INDEX, N_AUX
 from ._kernel import (_F_TEXIT, _F_VALUE, _NX, _NZ, _R_MU, _R_NONE, _R_NONFINITE, _S_NDONE, _S_REASON, _S_STATUS,
                       _ST_COMPLETED, _ST_LEFT_VALIDITY, _ST_NONFINITE, _advance, _check_state, _loop_deriv)
@@ -83,12 +86,19 @@ class CompiledController:
         self._lib = ctypes.CDLL(str(lib))
         self._real = ctypes.c_double if precision == "double" else ctypes.c_float
 
+        fields = [("x", self._real * max(code.nx, 1))]
+        if code.schedule is not None:
+            fields += [("y_prev", self._real * len(code.outputs)), ("u_sum", self._real * len(code.commands)),
+                       ("sched", self._real), ("started", ctypes.c_int)]
+
         class _State(ctypes.Structure):
-            _fields_ = [("x", self._real * max(code.nx, 1)), ("anti_windup", ctypes.c_int)]
+            _fields_ = fields + [("anti_windup", ctypes.c_int)]
 
         self._state = _State()
         self.measured, self.references, self.commands = code.measured, code.references, code.commands
         self.inputs = tuple(n for n, _, _ in code.inputs)
+        if code.schedule is not None:
+            self.scheduling_variable = code.schedule.variable
         self.precision, self.anti_windup, self.library = precision, bool(anti_windup), lib
         self._meas_t = self._real * len(self.measured)
         self._ref_t = self._real * max(len(self.references), 1)
@@ -100,10 +110,12 @@ class CompiledController:
         self._lib.hr_init(ctypes.byref(self._state))
         self._state.anti_windup = int(self.anti_windup)
 
-    def step(self, meas, ref) -> np.ndarray:
-        """``hr_step`` on absolute measurements and references; the clipped absolute commands."""
+    def step(self, meas, ref, sched=None) -> np.ndarray:
+        """``hr_step`` on absolute measurements and references (and the measured scheduling variable of a
+        scheduled controller); the clipped absolute commands."""
         cmd = self._cmd_t()
-        self._lib.hr_step(ctypes.byref(self._state), self._meas_t(*meas), self._ref_t(*ref), cmd)
+        extra = () if sched is None else (self._real(sched),)
+        self._lib.hr_step(ctypes.byref(self._state), self._meas_t(*meas), self._ref_t(*ref), *extra, cmd)
         return np.array(list(cmd), dtype=float)
 
 
@@ -119,7 +131,7 @@ def _wiring(controller) -> LoopController:
     if not callable(getattr(controller, "step", None)) or not callable(getattr(controller, "reset", None)):
         raise InputError("controller", "an external controller needs reset() and step(meas, ref)")
     labels = getattr(controller, "inputs", None)
-    labels = [str(n) for n in labels] if labels is not None else \
+    labels = list(dict.fromkeys(str(n) for n in labels)) if labels is not None else \
         [f"e_{c}" for c in refs] + [c for c in meas if c not in refs]
     sys = control.ss(np.zeros((0, 0)), np.zeros((0, len(labels))), np.zeros((len(cmds), 0)),
                      np.zeros((len(cmds), len(labels))), inputs=labels, outputs=list(cmds), name=EXTERNAL_NAME)
@@ -135,6 +147,8 @@ def _external_kernel(controller, loop):
     measured = loop.measured
     mi = np.array([measured.index(c) for c in controller.measured], dtype=int)
     ri = np.array([measured.index(c) for c in controller.references], dtype=int)
+    svar = getattr(controller, "scheduling_variable", None)
+    si = None if svar is None else measured.index(svar)
     mu_slot = AUX_INDEX["mu"]
     # a per-channel sensor delay in controller samples, where the loop has one (the measurement of t_(k - d))
     dly = getattr(loop, "dly", None)
@@ -163,8 +177,10 @@ def _external_kernel(controller, loop):
             v = np.where(in_kind == 1, ref[k, in_meas] - meas[in_meas], meas[in_meas])
             yc = Cd @ xc + Dd @ v
             xc = Ad @ xc + Bd @ v
-            cmd_ext = np.asarray(controller.step(x_off[meas_chan[mi]] + meas[mi], x_off[meas_chan[ri]] + ref[k, ri]),
-                                 dtype=float)
+            args = (x_off[meas_chan[mi]] + meas[mi], x_off[meas_chan[ri]] + ref[k, ri])
+            if si is not None:  # the measured scheduling variable, absolute (as the kernel's schedule sees it)
+                args += (x_off[meas_chan[si]] + meas[si],)
+            cmd_ext = np.asarray(controller.step(*args), dtype=float)
             yc[:n_ext] = cmd_ext - u_trim[out_inp[:n_ext]]
             craw = u_trim + d_in[k]
             for i in range(yc.shape[0]):
