@@ -137,6 +137,51 @@ def test_anti_windup_recovers_faster_from_a_saturating_step(exported_hover, tmp_
     assert small[0] == small[1] and small[0][1] == 0
 
 
+def _limited_cyclics(d, code, fraction):
+    """The airframe and the code with the cyclics' limits cut to ``fraction`` of their travel about zero (a
+    flight computer's authority limit, stated as such: on the X-Cell in hover the full travel never saturates)."""
+    import dataclasses
+    af = d.airframe()
+    kw = {}
+    for c in ("delta_a", "delta_c"):
+        lo, hi = af.input_limits()[c]
+        kw[f"{c}_min"], kw[f"{c}_max"] = -fraction * (hi - lo) / 2, fraction * (hi - lo) / 2
+    af = dataclasses.replace(af, actuators=dataclasses.replace(af.actuators, **kw))
+    lim = af.input_limits()
+    return af, dataclasses.replace(code, command_min=np.array([lim[c][0] for c in code.commands]),
+                                   command_max=np.array([lim[c][1] for c in code.commands]))
+
+
+def _nonlinear_recovery(d, af, code, folder, anti_windup, step=0.3, hold_s=4.0, within=0.02):
+    """A pitch reference step of ``step`` rad from 1 s, held ``hold_s``, flown by the code alone (with its
+    heading-heave stabilizer) on the nonlinear helicopter without noise: the time from the end of the step until
+    the pitch stays within ``within`` of the step size, and the samples with a clipped cyclic."""
+    from helirobust.heli.scenarios import Reference, Scenario
+    sc = Scenario(name="pitch-step", description="", flight="hover", duration_s=1.0 + hold_s + 7.0, dt_s=0.01,
+                  references=(Reference("theta", (1.0, 1.0 + hold_s), (step, 0.0)),))
+    run = simulate_nonlinear_external(af, sc, CompiledController(code, folder, anti_windup=anti_windup),
+                                      trim_point=d.trim_point(), heading_heave=False, noise=False)
+    assert run.status.value == "completed"
+    theta = run.states["theta"] - d.trim_point().states["theta"]
+    k0 = int(round((1.0 + hold_s) / code.dt))
+    late = np.flatnonzero(np.abs(theta[k0:]) > within * step)
+    clipped = sum(int(np.sum((run.controller_outputs[f"K.{c}"] + d.trim_point().inputs[c] <= lo) |
+                             (run.controller_outputs[f"K.{c}"] + d.trim_point().inputs[c] >= hi)))
+                  for c, lo, hi in zip(code.commands, code.command_min, code.command_max) if c in ("delta_a",
+                                                                                                  "delta_c"))
+    return (late[-1] + 1) * code.dt if late.size else 0.0, clipped
+
+
+def test_anti_windup_recovers_faster_on_the_nonlinear_helicopter(exported_hover, hover_design_folder, tmp_path):
+    d, _ = exported_hover
+    af, code = _limited_cyclics(d, folder_code(hover_design_folder), 0.1)
+    plain, n_plain = _nonlinear_recovery(d, af, code, tmp_path / "p", False)
+    aw, n_aw = _nonlinear_recovery(d, af, code, tmp_path / "a", True)
+    assert n_plain > 100 and n_aw > 100  # the cyclic saturates for over a second
+    # measured (docs/exports.md): 6.4 s plain, 1.6 s with anti-windup (pitch within 2 % of the step)
+    assert aw < plain - 2.0
+
+
 def test_a_flight_that_leaves_the_model_ends_alike(exported_hover, tmp_path):
     """The hover scenario from a 0.4 rad pitch offset leaves the model's validity (advance ratio): both flights
     stop at the same sample with the same status (regression check of the status, not a pasted number)."""

@@ -23,6 +23,7 @@ An external controller has
 from __future__ import annotations
 
 import ctypes
+import hashlib
 import math
 import shutil
 import subprocess
@@ -76,9 +77,13 @@ class CompiledController:
             raise UnsupportedError("compiler", "no C compiler (cc or gcc) on the PATH")
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
-        for name, text in render_c(code, precision=precision).items():
+        files = render_c(code, precision=precision)
+        for name, text in files.items():
             (folder / name).write_text(text)
-        lib = folder / f"libhelirobust_controller_{precision}.so"
+        # named by its source: the dynamic loader keeps a library loaded under its path, so new code written
+        # to the same folder must get a new name to be loaded at all
+        digest = hashlib.sha256("".join(files.values()).encode("utf-8")).hexdigest()[:16]
+        lib = folder / f"libhelirobust_controller_{precision}_{digest}.so"
         run = subprocess.run([cc, "-std=c99", "-O2", "-Wall", "-Wextra", "-pedantic", "-shared", "-fPIC", "-o",
                               str(lib), str(folder / "helirobust_controller.c")], capture_output=True, text=True)
         if run.returncode != 0:
