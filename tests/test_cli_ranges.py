@@ -25,7 +25,7 @@ EXPECTED = {
     "uncertainty": {"--speed", "--direction", "--climb", "--mass-range", "--grid"},
     "simulate": {"--deltas", "--delta-limit", "--samples", "--mass-range", "--seed", "--rate", "--sensor-delay"},
     "analyze": {"--seed", "--mass-range"},
-    "criteria": {"--masses"},
+    "criteria": {"--masses", "--sensor-delay"},
     "report": {"--seed", "--figure-width"},
     "reproduce": {"--seed", "--figure-width"},
     "campaign run": {"--workers"},

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from helirobust.cli import main
-from helirobust.heli.scenarios import load_scenario
+from helirobust.heli.scenarios import SCENARIO_DIR, load_scenario
 
 from cli_helpers import assert_one_line_error
 
@@ -322,3 +322,43 @@ def test_a_diverging_sampled_loop_is_not_completed(capsys, small_hover_dir, tmp_
 def test_a_widened_delta_range_is_accepted(capsys, small_hover_dir, tmp_path):
     m = _simulate(capsys, small_hover_dir, tmp_path / "o", "--deltas", "2", "--delta-limit", "2")
     assert "delta=2" in m["family"]
+
+
+@pytest.fixture(scope="module")
+def delayed_hover_dir(tmp_path_factory):
+    """The small hover design with ``[sensors] delay_s = 0.03`` in its design file."""
+    folder = tmp_path_factory.mktemp("design")
+    cfg = folder / "delayed.toml"
+    cfg.write_text(SMALL_HOVER + "[sensors]\ndelay_s = 0.03\n")
+    out = folder / "delayed"
+    assert main(["design", "--config", str(cfg), "--out", str(out)]) == 0
+    return out
+
+
+def test_the_design_files_sensor_delay_is_flown_unless_the_flag_or_the_scenario_says_otherwise(
+        capsys, delayed_hover_dir, tmp_path):
+    """Precedence of the nonlinear flights' sensor delay: --sensor-delay, else the scenario's [sensor_delay],
+    else the design file's [sensors] delay_s (recorded in design.json). 30 ms at 100 Hz is 3 samples."""
+    assert json.loads((delayed_hover_dir / "design.json").read_text())["sensor_delay_s"] == 0.03
+    d = _simulate(capsys, delayed_hover_dir, tmp_path / "a", "--nonlinear")["nonlinear"]["sensor_delay"]
+    assert d["source"] == "design" and set(d["samples"].values()) == {3}
+    assert {"theta", "phi", "q", "p"} <= set(d["requested_s"])   # and the heading-heave stabilizer's r, w
+    d = _simulate(capsys, delayed_hover_dir, tmp_path / "b", "--nonlinear",
+                  "--sensor-delay", "0.01")["nonlinear"]["sensor_delay"]
+    assert d["source"] == "caller" and set(d["samples"].values()) == {1}
+    sc = tmp_path / "delayed-scenario.toml"
+    sc.write_text((SCENARIO_DIR / "hover-small.toml").read_text() + "\n[sensor_delay]\nseconds = 0.05\n")
+    code, stdout, err = run(capsys, "simulate", "--design", str(delayed_hover_dir), "--scenario", str(sc),
+                            "--out", str(tmp_path / "c"), "--json", "--no-figures", "--quiet", "--nonlinear")
+    assert code == 0, err
+    d = json.loads(stdout)["nonlinear"]["sensor_delay"]
+    assert d["source"] == "scenario" and set(d["samples"].values()) == {5}
+
+
+def test_a_bad_sensor_delay_in_a_design_file_names_the_field(capsys, tmp_path):
+    for text, fragment in (("delay_s = 0.7", "sensors.delay_s"), ("delay_s = -0.01", "sensors.delay_s"),
+                           ("delay = 0.02", "sensors")):
+        cfg = tmp_path / "bad.toml"
+        cfg.write_text(SMALL_HOVER + "[sensors]\n" + text + "\n")
+        code, stdout, err = run(capsys, "design", "--config", str(cfg), "--out", str(tmp_path / "x"))
+        assert code == 2 and fragment in err and len(err.strip().splitlines()) == 1, err

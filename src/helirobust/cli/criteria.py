@@ -1,11 +1,13 @@
 """``helirobust criteria``: measure the flight criteria of an exported design on the nonlinear helicopter.
 
-``criteria --design DIR --scenario NAME|FILE [--masses 1,0.8,1.2] [--no-multiloop] [--json]`` reads a design
-folder and measures (:mod:`helirobust.heli.flight.criteria`): the plant poles kept in the closed loop
+``criteria --design DIR --scenario NAME|FILE [--masses 1,0.8,1.2] [--sensor-delay S] [--no-multiloop] [--json]``
+reads a design folder and measures (:mod:`helirobust.heli.flight.criteria`): the plant poles kept in the closed loop
 (``design.json``), the attitude peak and recovery after a 0.01 rad step on each cyclic and the tracking of the
 scenario's reference steps at each mass (re-trimmed), the loop-at-a-time gain and phase margins at the plant
 input, the multiloop disk margins at input and output, and whether a 20 ms measurement delay is tolerated, on
-the design model and on the design model re-linearized at each mass.
+the design model and on the design model re-linearized at each mass. The flights' sensor delay is
+``--sensor-delay``, else the scenario's ``[sensor_delay]``, else the design file's ``[sensors] delay_s``, else none
+(the delay criterion itself flies 20 ms, or the design's delay where longer).
 ``--json`` prints the report as one JSON object; otherwise one line per criterion and mass.
 """
 
@@ -24,6 +26,12 @@ def register(subparsers) -> None:
     add_numeric(p, "--masses", Range(0.1, 10.0, many=True, why="fractions of the airframe's mass"),
                 default="1,0.8,1.2", metavar="F1,F2,...",
                 help="mass fractions flown, re-trimmed (default 1,0.8,1.2: nominal, -20 %%, +20 %%)")
+    from ..heli.scenarios import MAX_SENSOR_DELAY_S
+
+    add_numeric(p, "--sensor-delay", Range(0.0, MAX_SENSOR_DELAY_S, unit="s", why="in seconds, e.g. 0.02"),
+                default=None, metavar="S",
+                help="transport delay (s) on every measurement of the flights (default: the scenario's "
+                     "sensor_delay, else the design file's [sensors] delay_s, else none)")
     p.add_argument("--no-multiloop", action="store_true", help="skip the multiloop disk margins (mu sweeps)")
     p.add_argument("--json", action="store_true", help="print the report as one JSON object")
     p.set_defaults(func=_cmd_criteria)
@@ -41,12 +49,15 @@ def _cmd_criteria(args) -> int:
     if not Path(args.design).is_dir():
         raise InputError("--design", f"no such design folder: {args.design}")
     report = flight_criteria(load_design(args.design), load_scenario(args.scenario), mass_fractions=masses,
-                             multiloop=not args.no_multiloop)
+                             multiloop=not args.no_multiloop, sensor_delay_s=args.sensor_delay)
     s = report.summary()
     if args.json:
         emit_json(s)
         return 0
-    print(f"design {s['design']}, scenario {s['scenario']}")
+    sd = s["sensor_delay"]
+    print(f"design {s['design']}, scenario {s['scenario']}; sensor delay of the flights: "
+          + (f"{1000 * sd['seconds']:g} ms ({sd['source']})" if sd["seconds"] is not None
+             else "the scenario's" if sd["source"] == "scenario" else "none"))
     for k, ok in s["passed"].items():
         print(f"  {k}: {'not measured' if ok is None else 'met' if ok else 'NOT met'}")
     for m in s["masses"]:

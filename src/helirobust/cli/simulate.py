@@ -16,8 +16,9 @@ nonlinear, with the step metrics of the paper's Table 1.
   sensor noise, heading-heave stabilizer; and the linear sampled-data prediction with the same noise beside it.
   ``--sensor-delay S`` delays every measurement the controller sees by ``S`` seconds in the nonlinear flights
   (overriding the scenario's ``[sensor_delay]``; at most 0.5 s), in whole controller samples, the nearest to
-  ``S``: ``metrics.json`` ``nonlinear.sensor_delay`` says what was asked and what was applied. The linear
-  prediction beside it has no delay.
+  ``S``. Without the flag the delay is the scenario's, else the design file's ``[sensors] delay_s``, else none:
+  ``metrics.json`` ``nonlinear.sensor_delay`` says what was asked, what was applied and its ``source``
+  (``caller``, ``scenario``, ``design``, ``none``). The linear prediction beside it has no delay.
 * Every part draws its noise (and the family its random deltas) from ``numpy.random.default_rng(--seed)``
   (default 0): the same seed gives the same files.
 
@@ -95,7 +96,8 @@ def register(subparsers) -> None:
     add_numeric(p, "--sensor-delay", Range(0.0, MAX_SENSOR_DELAY_S, unit="s", why="in seconds, e.g. 0.02"),
                 default=None, metavar="S",
                 help="transport delay (s) on every measurement of the nonlinear flights, e.g. 0.02, rounded to "
-                     "whole controller samples (default: the scenario's sensor_delay, none unless it has one)")
+                     "whole controller samples (default: the scenario's sensor_delay, else the design file's "
+                     "[sensors] delay_s, else none)")
     p.add_argument("--format", choices=("csv", "parquet"), default="csv", help="history file format (default csv)")
     p.add_argument("--out", required=True, metavar="DIR", help="folder to write the histories and metrics.json into")
     p.add_argument("--json", action="store_true", help="print metrics.json as one JSON object")
@@ -193,7 +195,7 @@ def _run(args, design_dir, scenario, out, deltas, samples, seed, mass_range, rat
     from ..heli.closed_loop_results import history_columns
     from ..heli.flight.design_flight import compare_linear_nonlinear
 
-    delay = args.sensor_delay            # None: the scenario's sensor delay (none unless it has one)
+    delay = args.sensor_delay            # None: the scenario's sensor delay, else the design's, else none
     design = load_design(design_dir)
     family_wanted = deltas is not None or samples > 0
     family_note = None

@@ -136,6 +136,10 @@ class LoopModel:
         ``{input: (lo, hi)}`` absolute limits (rad); default ``airframe.input_limits()``, or none.
     name : str
         Name of the design (used in results and files).
+    sensor_delay_s : float, optional
+        The design's sensor delay (s, its design file's ``[sensors] delay_s``): nonlinear flights of the loop
+        (:func:`helirobust.heli.flight.design_flight.simulate_nonlinear_design`) delay every measurement by it
+        where neither the caller nor the scenario names a delay. The linear runs have no delay.
 
     Raises
     ------
@@ -153,6 +157,7 @@ class LoopModel:
     trim_inputs: Mapping[str, float] = field(default_factory=dict)
     input_limits: Mapping[str, tuple[float, float]] = field(default_factory=dict)
     name: str = "design"
+    sensor_delay_s: float | None = None
     #: Memo of the interconnection H per controller rate (not part of the value).
     _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
@@ -489,7 +494,8 @@ def loop_from_design(design: LoadedDesign | DesignResult | str, *, controller: s
                              subsystem=p.subsystem, grid=(-1.0, 0.0, 1.0))
     elif uncertainty is not None:
         U = uncertainty
-    return LoopModel(plant=G, controller=K, uncertain=U, trim_point=tp, airframe=af, name=cfg.name)
+    return LoopModel(plant=G, controller=K, uncertain=U, trim_point=tp, airframe=af, name=cfg.name,
+                     sensor_delay_s=cfg.sensor_delay_s)
 
 
 def _close(loop: LoopModel, H: control.StateSpace, plant: tuple[np.ndarray, ...]) -> tuple[np.ndarray, ...]:

@@ -21,6 +21,7 @@ from ...robust.weight_forms import FORMS, weight_from_spec
 from ...robust.weights import control_weight, makeweight, performance_weight
 from .. import subsystems
 from ..airframe import PRESET_DIR, Airframe, load_airframe
+from ..scenarios import check_sensor_delay
 from ..signals import (INPUTS, LATLONG_INPUTS, LATLONG_STATES, LINEAR_STATES, NAV_STATES, R50_STATES,
                        YAWHEAVE_INPUTS, YAWHEAVE_STATES)
 from ..trim import parse_direction
@@ -67,7 +68,8 @@ _ROLES = {"S": ("W1", "sensitivity S", "tracked"), "KS": ("W2", "control sensiti
 _SCHEME_ROLES = {"mixed-sensitivity": ("S", "KS", "T"), "signal-based": ("S", "KS", "disturbance", "performance",
                                                                        "output")}
 
-_TOP_KEYS = ("name", "description", "role", "plant", "tracking", "weights", "synthesis", "schedule")
+_TOP_KEYS = ("name", "description", "role", "plant", "tracking", "weights", "synthesis", "schedule", "sensors")
+_SENSORS_KEYS = ("delay_s",)
 _AIRFRAME_KEYS = ("airframe", "speed", "direction", "climb", "mass", "subsystem", "controls", "servos")
 _FILE_KEYS = ("file", "controls")
 _TRACKING_KEYS = ("tracked", "measurements", "noise", "performance")
@@ -306,6 +308,10 @@ class DesignConfig:
     output : WeightSet or None
         Signal-based designs: the output-uncertainty weight ``Wt`` (by sensed signal, tracked or measured), which
         bounds the complementary sensitivity at the plant output (:mod:`helirobust.robust.signal_based`).
+    sensor_delay_s : float or None
+        ``[sensors] delay_s``: the transport delay (s) of the sensors the design is meant to fly with, on every
+        measurement. Nonlinear flights of the design use it where neither the caller nor the scenario names a
+        delay (docs/designs.md, "Sensor delay"); ``None``: the file names none.
     role : {"paper", "flight"}
     synthesis : SynthesisSpec
     source : str or None
@@ -328,6 +334,7 @@ class DesignConfig:
     disturbance: WeightSet | None = None
     performance: WeightSet | None = None
     output: WeightSet | None = None
+    sensor_delay_s: float | None = None
     role: str = "flight"
     base_dir: str = "."
     raw: dict = field(default_factory=dict, compare=False, repr=False)
@@ -381,8 +388,11 @@ class DesignConfig:
             synthesis["sample_time_s"] = s.sample_time_s
         if s.musyn is not None:
             synthesis["musyn"] = s.musyn.to_dict()
-        return {"name": self.name, "description": self.description, "role": self.role, "plant": plant,
-                "tracking": tracking, "weights": weights, "synthesis": synthesis}
+        out = {"name": self.name, "description": self.description, "role": self.role, "plant": plant,
+               "tracking": tracking, "weights": weights, "synthesis": synthesis}
+        if self.sensor_delay_s is not None:
+            out["sensors"] = {"delay_s": self.sensor_delay_s}
+        return out
 
     def with_values(self, values: Mapping[str, Any]) -> "DesignConfig":
         """A copy with some fields replaced, by dotted design-file path, validated again.
@@ -717,6 +727,17 @@ def _parse_weights(table, plant, tracking: TrackingSpec, dt: float | None, sourc
     return out
 
 
+def _parse_sensors(table, source) -> float | None:
+    """``[sensors] delay_s``: the sensors' transport delay (s), at most 0.5 s; None without the table."""
+    if table is None:
+        return None
+    check_keys(table, _SENSORS_KEYS, "sensors", source, required=("delay_s",))
+    try:
+        return check_sensor_delay(table["delay_s"], "sensors.delay_s")
+    except InputError as exc:
+        raise ConfigError(exc.field, exc.reason, source) from None
+
+
 def _parse_synthesis(table, source) -> SynthesisSpec:
     check_keys(table, _SYNTHESIS_KEYS, "synthesis", source)
     scheme = get_str(table, "scheme", "synthesis", source, "mixed-sensitivity", choices=SCHEMES)
@@ -777,11 +798,12 @@ def parse_design_config(data: Mapping[str, Any], *, source: str | None = None, b
     tracking = _parse_tracking(_table(data, "tracking", "tracking", source), plant, source, synthesis.scheme)
     weights = _parse_weights(_table(data, "weights", "weights", source), plant, tracking, synthesis.sample_time_s,
                              source, synthesis.scheme)
+    sensor_delay = _parse_sensors(_table(data, "sensors", "sensors", source, required=False), source)
     return DesignConfig(name=name, description=description, plant=plant, tracking=tracking, S=weights["S"],
                         KS=weights["KS"], T=weights["T"], synthesis=synthesis, source=source,
                         base_dir=str(base.resolve()), raw=copy.deepcopy(dict(data)),
                         disturbance=weights["disturbance"], performance=weights["performance"],
-                        output=weights["output"], role=role)
+                        output=weights["output"], sensor_delay_s=sensor_delay, role=role)
 
 
 def load_design_config(name_or_path: str | Path) -> DesignConfig:

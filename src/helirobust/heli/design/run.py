@@ -384,6 +384,7 @@ class DesignResult:
                       "operating_point": None if self.linearization is None else self.linearization.operating_point},
             "tracked": list(c.tracking.tracked), "measurements": list(c.tracking.measurements),
             "controls": list(c.plant.controls),
+            "sensor_delay_s": c.sensor_delay_s,
         }
         out.update(_design_summary(self.synthesis, self.conditions, 0.0))
         out["discrete"] = None if self.discrete is None else {

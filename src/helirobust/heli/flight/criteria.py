@@ -23,6 +23,9 @@ the design's linear model where it is a property of the loop:
   (:func:`helirobust.robust.step_metrics.step_metrics`, over the 10 s after the step), at least as good as the
   paper's hover design in its Table 1 (1.75 s and 14 %).
 
+Every flight but the delay criterion's has the sensor delay of :func:`~.design_flight.sensor_delay_source`: the
+caller's ``sensor_delay_s``, else the scenario's, else the design file's ``[sensors] delay_s``, else none.
+
 The loop properties (kept poles, margins, delay) are measured twice: on the exported design model (the
 nominal mass, the design's own loop) and, per mass, on the design model re-linearized at that mass
 (:func:`model_at_mass`: the same plant options, the airframe's mass replaced, re-trimmed), closed with the same
@@ -48,7 +51,7 @@ from ..closed_loop import loop_from_design
 from ..design import LoadedDesign, build_model
 from ..design.config import AirframePlant
 from ..scenarios import Disturbance, NoiseSpec, Reference, Scenario
-from .design_flight import loop_at_mass, simulate_nonlinear_design
+from .design_flight import loop_at_mass, sensor_delay_source, simulate_nonlinear_design
 
 __all__ = ["FlightCriteria", "LoopCriteria", "MassCriteria", "flight_criteria", "loop_criteria", "model_at_mass",
            "output_feedback", "LIMITS"]
@@ -124,6 +127,7 @@ class FlightCriteria:
     disk_alpha_output: float
     delay_s: float
     delay_stable: bool
+    sensor_delay: dict = dataclasses.field(default_factory=dict)   # the flights' sensor delay: seconds, source
 
     def passed(self) -> dict[str, bool | None]:
         """Criterion -> met (on the design model and at every mass); None: not measured (the multiloop disk
@@ -152,7 +156,7 @@ class FlightCriteria:
                 "kept_lightly_damped": list(self.kept_lightly_damped),
                 "masses": [m.summary() for m in self.masses], "loop_margins": self.loop_margins,
                 "disk_alpha_input": self.disk_alpha_input, "disk_alpha_output": self.disk_alpha_output,
-                "delay_s": self.delay_s, "delay_stable": self.delay_stable}
+                "delay_s": self.delay_s, "delay_stable": self.delay_stable, "sensor_delay": self.sensor_delay}
 
 
 def output_feedback(design: LoadedDesign, model: control.StateSpace | None = None
@@ -224,7 +228,7 @@ def _delay_stable(Gy: control.StateSpace, Ky: control.StateSpace, delay_s: float
     return bool(spectral_abscissa(cl) < 0)
 
 
-def _attitude_steps(lm, flight: str, tracked, step_rad: float) -> dict:
+def _attitude_steps(lm, flight: str, tracked, step_rad: float, sensor_delay_s=None) -> dict:
     """Table 1 of the paper for each tracked attitude angle: a ``step_rad`` step at 1 s, alone, no noise, 11 s
     flown; rise time (10-90 %) and overshoot of the true angle over the 10 s after the step (NaN rise time and
     infinite overshoot where the run stopped early)."""
@@ -234,7 +238,7 @@ def _attitude_steps(lm, flight: str, tracked, step_rad: float) -> dict:
             continue
         sc = Scenario(name=f"{a}-step", description="", flight=flight, duration_s=11.0, dt_s=0.01,
                       references=(Reference(a, (1.0,), (step_rad,)),), disturbances=(), noise=NoiseSpec())
-        run = simulate_nonlinear_design(lm, sc, noise=False)
+        run = simulate_nonlinear_design(lm, sc, noise=False, sensor_delay_s=sensor_delay_s)
         if run.raw.status.value != "completed":
             out[a] = {"rise_time_s": math.nan, "overshoot_pct": math.inf, "status": run.raw.status.value}
             continue
@@ -269,9 +273,9 @@ def _step_errors(result, scenario: Scenario, t_stop: float) -> dict[str, float]:
 
 
 def flight_criteria(design: LoadedDesign, scenario: Scenario, *, mass_fractions=(1.0, 0.8, 1.2),
-                    disturbance_rad: float = 0.01, delay_s: float = 0.02, multiloop: bool = True,
+                    disturbance_rad: float = 0.01, delay_s: float | None = None, multiloop: bool = True,
                     seed: int = 0, relinearize: bool | None = None,
-                    attitude_step_rad: float = 0.05) -> FlightCriteria:
+                    attitude_step_rad: float = 0.05, sensor_delay_s: float | None = None) -> FlightCriteria:
     """Measure the flight criteria of an exported design (see the module docstring).
 
     Parameters
@@ -284,8 +288,9 @@ def flight_criteria(design: LoadedDesign, scenario: Scenario, *, mass_fractions=
         Masses flown, as fractions of the airframe's (re-trimmed at each).
     disturbance_rad : float
         Size of the cyclic input step (rad).
-    delay_s : float
+    delay_s : float, optional
         Measurement delay the loop must tolerate (s): in the linear loop, and flown on the nonlinear helicopter.
+        Default 20 ms, or the design's sensor delay (``[sensors] delay_s``) where that is longer.
     multiloop : bool
         Compute the multiloop disk margins (a mu sweep per location; NaN when False).
     seed : int
@@ -295,6 +300,10 @@ def flight_criteria(design: LoadedDesign, scenario: Scenario, *, mass_fractions=
         default: whenever the design's plant is a trimmed airframe model.
     attitude_step_rad : float
         Size of the attitude steps of the Table 1 check (rad; only for designs tracking phi or theta).
+    sensor_delay_s : float, optional
+        Sensor delay (s) of every flight but the delay criterion's; default the scenario's where it names one,
+        else the design's ``[sensors] delay_s``, else none (:func:`~.design_flight.sensor_delay_source`; the
+        synthetic flights, which have no delay of their own, take the design's).
     """
     if not isinstance(design, LoadedDesign):
         raise InputError("design", f"expected a LoadedDesign (load_design), got {type(design).__name__}")
@@ -307,6 +316,9 @@ def flight_criteria(design: LoadedDesign, scenario: Scenario, *, mass_fractions=
         p = design.config.plant
         relinearize = isinstance(p, AirframePlant) and not p.identified
     loop = loop_from_design(design, controller="continuous")
+    if delay_s is None:
+        delay_s = max(0.02, loop.sensor_delay_s or 0.0)
+    sd = sensor_delay_source(loop, scenario, sensor_delay_s)
     m0 = loop.airframe.mass.m if loop.airframe is not None else math.nan
     t_stop = min((d.time_s for d in scenario.disturbances), default=scenario.duration_s)
     masses = []
@@ -319,7 +331,7 @@ def flight_criteria(design: LoadedDesign, scenario: Scenario, *, mass_fractions=
             sc = Scenario(name=f"{c}-step", description="", flight=scenario.flight, duration_s=12.0, dt_s=0.01,
                           references=(), disturbances=(Disturbance(c, 1.0, disturbance_rad, entry="input"),),
                           noise=NoiseSpec())
-            run = simulate_nonlinear_design(lm, sc, noise=False)
+            run = simulate_nonlinear_design(lm, sc, noise=False, sensor_delay_s=sensor_delay_s)
             dist[c] = {}
             for a in _ATTITUDE:
                 x = run.raw.deviation(a)
@@ -327,13 +339,14 @@ def flight_criteria(design: LoadedDesign, scenario: Scenario, *, mass_fractions=
                 rec = m.recovery_time_s if run.raw.status.value == "completed" else math.inf
                 dist[c][a] = {"peak": m.peak, "recovery_time_s": rec if not math.isnan(rec) else math.inf,
                               "status": run.raw.status.value}
-        run = simulate_nonlinear_design(lm, scenario, np.random.default_rng(seed))
+        run = simulate_nonlinear_design(lm, scenario, np.random.default_rng(seed), sensor_delay_s=sensor_delay_s)
         errs = _step_errors(run.result, scenario, t_stop) if run.result.status.value == "completed" else {}
         at_mass = None
         if relinearize:
             at_mass = loop_criteria(design, model_at_mass(design, m0 * float(f)), delay_s=delay_s,
                                     multiloop=multiloop)
-        steps = _attitude_steps(lm, scenario.flight, design.config.tracking.tracked, attitude_step_rad)
+        steps = _attitude_steps(lm, scenario.flight, design.config.tracking.tracked, attitude_step_rad,
+                                sensor_delay_s)
         late = simulate_nonlinear_design(lm, scenario, np.random.default_rng(seed), sensor_delay_s=float(delay_s))
         late_errs = _step_errors(late.result, scenario, t_stop) if late.result.status.value == "completed" else {}
         masses.append(MassCriteria(float(f), m0 * float(f), dist, run.result.status.value, errs,
@@ -343,4 +356,5 @@ def flight_criteria(design: LoadedDesign, scenario: Scenario, *, mass_fractions=
     return FlightCriteria(design=design.config.name, scenario=scenario.name, kept_lightly_damped=kept,
                           masses=tuple(masses), loop_margins=own.loop_margins, disk_alpha_input=own.disk_alpha_input,
                           disk_alpha_output=own.disk_alpha_output, delay_s=float(delay_s),
-                          delay_stable=own.delay_stable)
+                          delay_stable=own.delay_stable,
+                          sensor_delay={"seconds": sd[0], "source": sd[1]})

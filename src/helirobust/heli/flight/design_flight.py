@@ -36,6 +36,7 @@ from .results import NonlinearResult
 
 __all__ = [
     "CHECK_FLIGHT_S",
+    "sensor_delay_source",
     "DEFAULT_NONLINEAR_RATE_HZ",
     "NonlinearRun",
     "LinearNonlinearComparison",
@@ -164,6 +165,29 @@ def loop_at_mass(loop: LoopModel, mass_kg: float) -> LoopModel:
     return dataclasses.replace(loop, airframe=af_m, trim_point=tp_m)
 
 
+def sensor_delay_source(loop: LoopModel, scenario: Scenario, sensor_delay_s=None) -> tuple[object, str]:
+    """The sensor delay a nonlinear flight of ``loop`` on ``scenario`` uses, and where it comes from.
+
+    Precedence: the caller's ``sensor_delay_s`` (``simulate --sensor-delay``), else the scenario's
+    ``[sensor_delay]`` when it names any delay, else the design file's ``[sensors] delay_s``
+    (``loop.sensor_delay_s``), else none.
+
+    Returns
+    -------
+    (delay, source)
+        ``delay`` for :func:`helirobust.heli.flight.simulate_nonlinear` ``sensor_delay_s`` (None: the
+        scenario's own, possibly none); ``source`` one of ``"caller"``, ``"scenario"``, ``"design"``, ``"none"``.
+    """
+    if sensor_delay_s is not None:
+        return sensor_delay_s, "caller"
+    sd = scenario.sensor_delay
+    if sd.seconds > 0 or any(v > 0 for v in sd.channels.values()):
+        return None, "scenario"
+    if loop.sensor_delay_s is not None:
+        return float(loop.sensor_delay_s), "design"
+    return None, "none"
+
+
 def simulate_nonlinear_design(loop: LoopModel, scenario: Scenario, rng: np.random.Generator | None = None, *,
                               controller_rate_hz: float = DEFAULT_NONLINEAR_RATE_HZ, **kwargs) -> NonlinearRun:
     """Fly the design's controller on the nonlinear 6-DOF model (the X-Cell) on a scenario.
@@ -185,7 +209,9 @@ def simulate_nonlinear_design(loop: LoopModel, scenario: Scenario, rng: np.rando
     **kwargs
         Passed to :func:`helirobust.heli.flight.simulate_nonlinear` (``saturate``, ``servo``,
         ``servo_lag``, ``noise``, ``step_s``, ``duration_s``, ``limits``, ``heading_heave``,
-        ``initial_deviation``).
+        ``initial_deviation``, ``sensor_delay_s``). Without ``sensor_delay_s`` (or with None) the delay is the
+        scenario's, else the design's (:func:`sensor_delay_source`); ``raw.settings["sensor_delay"]["source"]``
+        says which.
 
     Returns
     -------
@@ -205,8 +231,11 @@ def simulate_nonlinear_design(loop: LoopModel, scenario: Scenario, rng: np.rando
         K = named_ss(K.A, K.B, K.C, K.D, 1.0 / float(controller_rate_hz), inputs=K.input_labels,
                      outputs=K.output_labels, states=K.state_labels if K.nstates else None)
     ctrl = LoopController(K, name=_NL_CONTROLLER)
+    delay, source = sensor_delay_source(loop, scenario, kwargs.pop("sensor_delay_s", None))
     raw = simulate_nonlinear(af, scenario, ctrl, trim_point=tp, rng=rng, controller_rate_hz=controller_rate_hz,
-                                 **kwargs)
+                             sensor_delay_s=delay, **kwargs)
+    raw = dataclasses.replace(raw, settings={**raw.settings,
+                                             "sensor_delay": {**raw.settings["sensor_delay"], "source": source}})
     duration = float(kwargs.get("duration_s") or scenario.duration_s)
     n_requested = int(round(duration * float(controller_rate_hz))) + 1
     return NonlinearRun(result=_from_nonlinear(loop, raw, n_requested), raw=raw)
