@@ -174,17 +174,29 @@ def test_attitude_steps_match_table_1_of_the_paper(hover_attitude, channel, frac
     assert m.overshoot_pct <= 14.0
 
 
+def _pulse(design, channel, fraction):
+    """The drift manoeuvre of the criteria: 0.05 rad on ``channel`` from 1 s for DRIFT_PULSE_S, then the stick
+    centred for DRIFT_SETTLE_S, no noise; the horizontal speed (body u, v) over time."""
+    from helirobust.heli.flight.criteria import DRIFT_PULSE_S, DRIFT_SETTLE_S
+    t_off = 1.0 + DRIFT_PULSE_S
+    sc = Scenario(name="pulse", description="", flight="hover", duration_s=t_off + DRIFT_SETTLE_S, dt_s=0.01,
+                  references=(Reference(channel, (1.0, t_off), (0.05, 0.0)),), disturbances=(), noise=NoiseSpec())
+    res = _fly(design, sc, fraction, noise=False)
+    assert res.status.name == "COMPLETED"
+    return res.t, np.hypot(_deviation(res, "u"), _deviation(res, "v"))
+
+
 @pytest.mark.xfail(strict=True, reason="known gap: the attitude design holds attitude, heading and height but "
                                        "not the velocity: after a pitch manoeuvre the forward speed it built "
-                                       "decays only through the airframe's drag")
-def test_attitude_design_does_not_drift_after_a_manoeuvre(hover_attitude):
-    """A 0.05 rad pitch command held 3 s, then the stick centred: the forward speed it built comes back within
-    20 % of its peak in 20 s."""
-    sc = Scenario(name="pulse", description="", flight="hover", duration_s=24.0, dt_s=0.01,
-                  references=(Reference("theta", (1.0, 4.0), (0.05, 0.0)),), disturbances=(), noise=NoiseSpec())
-    res = _fly(hover_attitude, sc, 1.0, noise=False)
-    u = np.abs(_deviation(res, "u"))
-    assert u[-1] <= 0.2 * u.max()
+                                       "decays only through the airframe's drag (and a velocity weight that "
+                                       "holds it fights the held attitude command)")
+@pytest.mark.parametrize("fraction", MASS_FRACTIONS)
+@pytest.mark.parametrize("channel", ["theta", "phi"])
+def test_attitude_design_does_not_drift_after_a_manoeuvre(hover_attitude, channel, fraction):
+    """A 0.05 rad attitude command held 3 s, then the stick centred: 20 s later the horizontal speed it built is
+    back within 20 % of its peak (mean over the last 0.5 s)."""
+    t, speed = _pulse(hover_attitude, channel, fraction)
+    assert np.mean(speed[t > t[-1] - 0.5]) <= 0.2 * speed.max()
 
 
 def _loop(design, fraction):
@@ -347,12 +359,14 @@ def test_forward_flight_tolerates_a_20_ms_delay(forward_criteria):
 def test_criteria_report_the_loop_at_every_mass_relinearized(hover_velocity):
     """``flight_criteria`` measures the loop criteria on the design model and on the model re-linearized at each
     mass, with the same margins as the controller closed on those models here; a velocity design has no Table 1
-    attitude steps."""
+    attitude steps and no drift manoeuvre; the flights' sensor delay is none (the preset names none)."""
     from helirobust.heli.flight.criteria import flight_criteria
     fc = flight_criteria(hover_velocity, load_scenario("hover-velocity-small"), mass_fractions=(1.2,),
                          multiloop=False)
     (m,) = fc.masses
     assert m.loop is not None and m.attitude_steps == {}
+    assert m.drift == {} and "no_drift" not in fc.passed()   # its stick commands the velocity
+    assert fc.sensor_delay == {"seconds": None, "source": "none"}
     Gy, Ky = _loop(hover_velocity, 1.2)
     for lm in loop_at_a_time(Gy, Ky, location="input", sign=+1):
         assert m.loop.loop_margins[lm.channel]["gain_margin_db"] == pytest.approx(lm.classical.gain_margin_db)
@@ -376,3 +390,17 @@ def test_criteria_check_table_1_for_an_attitude_design(hover_attitude):
     assert m.attitude_steps["theta"]["rise_time_s"] == pytest.approx(rise, rel=0.02)
     assert fc.passed()["table1"] == all(v["rise_time_s"] <= 1.75 and v["overshoot_pct"] <= 14.0
                                         for v in m.attitude_steps.values())
+
+
+def test_criteria_measure_the_drift_of_an_attitude_design(hover_attitude):
+    """An attitude design's criteria carry the drift check, with the speeds of the manoeuvre flown here; the
+    verdict follows the 20 % limit."""
+    from helirobust.heli.flight.criteria import flight_criteria
+    fc = flight_criteria(hover_attitude, load_scenario("hover-small"), mass_fractions=(1.0,), multiloop=False)
+    (m,) = fc.masses
+    assert set(m.drift) == {"phi", "theta"}
+    t, speed = _pulse(hover_attitude, "theta", 1.0)
+    v = m.drift["theta"]
+    assert v["peak_speed_m_s"] == pytest.approx(speed.max(), rel=1e-6) and v["peak_speed_m_s"] > 0.3
+    assert v["end_speed_m_s"] == pytest.approx(np.mean(speed[t > t[-1] - 0.5]), rel=1e-6)
+    assert fc.passed()["no_drift"] == all(d["speed_ratio"] <= 0.2 for d in m.drift.values())

@@ -70,6 +70,10 @@ def _cmd_criteria(args) -> int:
         for a, v in m["attitude_steps"].items():
             print(f"    {a} step (Table 1): rise {fmt(v['rise_time_s'], '.2f')} s, overshoot "
                   f"{fmt(v['overshoot_pct'], '.1f')} %")
+        for a, v in m.get("drift", {}).items():
+            print(f"    {a} held 3 s then centred (drift): speed peak {fmt(v['peak_speed_m_s'], '.2f')} m/s, after "
+                  f"20 s {fmt(v['end_speed_m_s'], '.2f')} m/s ({fmt(100 * v['speed_ratio'], '.0f')} % of the peak), "
+                  f"{fmt(v['drift_last_10s_m'], '.1f')} m drifted in the last 10 s")
     _print_loop("design model", s, s["delay_s"])
     for m in s["masses"]:
         if m["loop"] is not None:

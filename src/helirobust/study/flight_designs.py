@@ -216,7 +216,8 @@ def _checks(c: FlightCriteria) -> tuple[Check, ...]:
              "disk_margins": "multiloop disk margin α ≥ 0.4 at the plant input and output",
              "delay": f"{1000 * c.delay_s:g} ms sensor delay: linear loop stable, nonlinear flights complete with "
                       "steps within 10 %",
-             "table1": "Table 1: attitude rise time ≤ 1.75 s and overshoot ≤ 14 % (the paper's hover design)"}
+             "table1": "Table 1: attitude rise time ≤ 1.75 s and overshoot ≤ 14 % (the paper's hover design)",
+             "no_drift": "no drift: 20 s after a 3 s attitude command, the speed back within 20 % of its peak"}
     return tuple(Check(names.get(k, k), None if ok is None else bool(ok)) for k, ok in c.passed().items())
 
 

@@ -22,6 +22,12 @@ the design's linear model where it is a property of the loop:
   attitude angle, alone, without noise: rise time (10-90 %) and overshoot of the true angle
   (:func:`helirobust.robust.step_metrics.step_metrics`, over the 10 s after the step), at least as good as the
   paper's hover design in its Table 1 (1.75 s and 14 %).
+* **No drift** (designs that track an attitude angle): each tracked attitude angle commanded to
+  ``attitude_step_rad`` for ``DRIFT_PULSE_S`` (3 s), then the stick centred and ``DRIFT_SETTLE_S`` (20 s) flown,
+  without noise: the horizontal speed at the end (mean over the last 0.5 s) relative to its peak, and the
+  distance drifted over the last 10 s. Limit: the speed back within 20 % of its peak. An attitude command alone
+  accelerates the helicopter and, with the stick centred, leaves the speed to the airframe's drag; a design that
+  holds the velocity (an outer velocity loop, or one design that feeds the velocity back) brings it back.
 
 Every flight but the delay criterion's has the sensor delay of :func:`~.design_flight.sensor_delay_source`: the
 caller's ``sensor_delay_s``, else the scenario's, else the design file's ``[sensors] delay_s``, else none.
@@ -54,12 +60,17 @@ from ..scenarios import Disturbance, NoiseSpec, Reference, Scenario
 from .design_flight import loop_at_mass, sensor_delay_source, simulate_nonlinear_design
 
 __all__ = ["FlightCriteria", "LoopCriteria", "MassCriteria", "flight_criteria", "loop_criteria", "model_at_mass",
-           "output_feedback", "LIMITS"]
+           "output_feedback", "LIMITS", "DRIFT_PULSE_S", "DRIFT_SETTLE_S"]
 
 #: The limits of the flight criteria.
 LIMITS = {"disturbance_peak_rad": 0.05, "recovery_s": 5.0, "step_error": 0.10, "gain_margin_db": 6.0,
           "phase_margin_deg": 45.0, "disk_alpha": 0.4, "kept_damping": 0.5,
-          "rise_time_s": 1.75, "overshoot_pct": 14.0}   # the last two: the paper's Table 1, hover theta and phi
+          "rise_time_s": 1.75, "overshoot_pct": 14.0,   # these two: the paper's Table 1, hover theta and phi
+          "drift_speed_ratio": 0.2}
+
+#: The drift manoeuvre: the attitude command held this long (s), then the stick centred this long (s).
+DRIFT_PULSE_S = 3.0
+DRIFT_SETTLE_S = 20.0
 
 _CYCLICS = ("delta_c", "delta_a")
 _ATTITUDE = ("phi", "theta")
@@ -105,13 +116,15 @@ class MassCriteria:
     attitude_steps: dict = dataclasses.field(default_factory=dict)  # angle -> {"rise_time_s", "overshoot_pct"}
     delayed_status: str = "not flown"    # the tracking scenario with the sensor delay on every measurement
     delayed_worst_step_error: float = math.nan
+    drift: dict = dataclasses.field(default_factory=dict)   # angle -> {"peak_speed_m_s", "end_speed_m_s", ...}
 
     def summary(self) -> dict:
         return {"mass_fraction": self.mass_fraction, "mass_kg": self.mass_kg, "disturbance": self.disturbance,
                 "tracking_status": self.tracking_status, "tracking_errors": self.tracking_errors,
                 "worst_step_error": self.worst_step_error,
                 "loop": None if self.loop is None else self.loop.summary(), "attitude_steps": self.attitude_steps,
-                "delayed_status": self.delayed_status, "delayed_worst_step_error": self.delayed_worst_step_error}
+                "delayed_status": self.delayed_status, "delayed_worst_step_error": self.delayed_worst_step_error,
+                "drift": self.drift}
 
 
 @dataclass(frozen=True)
@@ -149,6 +162,10 @@ class FlightCriteria:
         if steps:
             out["table1"] = all(v["rise_time_s"] <= L["rise_time_s"] and v["overshoot_pct"] <= L["overshoot_pct"]
                                 for v in steps)
+        drifts = [v for m in self.masses for v in m.drift.values()]
+        if drifts:
+            out["no_drift"] = all(v["status"] == "completed" and v["speed_ratio"] <= L["drift_speed_ratio"]
+                                  for v in drifts)
         return out
 
     def summary(self) -> dict:
@@ -248,6 +265,35 @@ def _attitude_steps(lm, flight: str, tracked, step_rad: float, sensor_delay_s=No
     return out
 
 
+def _drift(lm, flight: str, tracked, step_rad: float, sensor_delay_s=None) -> dict:
+    """The drift manoeuvre for each tracked attitude angle (module docstring): ``step_rad`` from 1 s for
+    :data:`DRIFT_PULSE_S`, then centred for :data:`DRIFT_SETTLE_S`, no noise. Horizontal speed of the body
+    velocities u, v (in hover the ground speed, to the tilt's cosine): its peak, its mean over the last 0.5 s and
+    their ratio; the horizontal distance travelled over the last 10 s (m)."""
+    out = {}
+    t_off = 1.0 + DRIFT_PULSE_S
+    duration = t_off + DRIFT_SETTLE_S
+    for a in _ATTITUDE:
+        if a not in tracked:
+            continue
+        sc = Scenario(name=f"{a}-pulse", description="", flight=flight, duration_s=duration, dt_s=0.01,
+                      references=(Reference(a, (1.0, t_off), (step_rad, 0.0)),), disturbances=(), noise=NoiseSpec())
+        raw = simulate_nonlinear_design(lm, sc, noise=False, sensor_delay_s=sensor_delay_s).raw
+        if raw.status.value != "completed":
+            out[a] = {"peak_speed_m_s": math.nan, "end_speed_m_s": math.nan, "speed_ratio": math.inf,
+                      "drift_last_10s_m": math.nan, "status": raw.status.value}
+            continue
+        t = np.asarray(raw.t)
+        speed = np.hypot(raw.deviation("u"), raw.deviation("v"))
+        end = float(np.mean(speed[t > duration - 0.5]))
+        k0 = int(np.searchsorted(t, duration - 10.0))
+        dx, dy = (float(raw.deviation(c)[-1] - raw.deviation(c)[k0]) for c in ("x", "y"))
+        peak = float(np.max(speed))
+        out[a] = {"peak_speed_m_s": peak, "end_speed_m_s": end, "speed_ratio": end / peak if peak > 0 else 0.0,
+                  "drift_last_10s_m": math.hypot(dx, dy), "status": raw.status.value}
+    return out
+
+
 def _step_errors(result, scenario: Scenario, t_stop: float) -> dict[str, float]:
     """``"channel@t0" -> |y - r| / |step|`` at the end of every reference step (means over its last 0.5 s),
     on deviations from the trim (so absolute references work too). A step ends at the next step of its channel
@@ -299,7 +345,8 @@ def flight_criteria(design: LoadedDesign, scenario: Scenario, *, mass_fractions=
         Also measure the loop criteria on the design model re-linearized at each mass (:func:`model_at_mass`);
         default: whenever the design's plant is a trimmed airframe model.
     attitude_step_rad : float
-        Size of the attitude steps of the Table 1 check (rad; only for designs tracking phi or theta).
+        Size of the attitude steps of the Table 1 check and of the drift manoeuvre (rad; only for designs
+        tracking phi or theta).
     sensor_delay_s : float, optional
         Sensor delay (s) of every flight but the delay criterion's; default the scenario's where it names one,
         else the design's ``[sensors] delay_s``, else none (:func:`~.design_flight.sensor_delay_source`; the
@@ -347,11 +394,12 @@ def flight_criteria(design: LoadedDesign, scenario: Scenario, *, mass_fractions=
                                     multiloop=multiloop)
         steps = _attitude_steps(lm, scenario.flight, design.config.tracking.tracked, attitude_step_rad,
                                 sensor_delay_s)
+        drift = _drift(lm, scenario.flight, design.config.tracking.tracked, attitude_step_rad, sensor_delay_s)
         late = simulate_nonlinear_design(lm, scenario, np.random.default_rng(seed), sensor_delay_s=float(delay_s))
         late_errs = _step_errors(late.result, scenario, t_stop) if late.result.status.value == "completed" else {}
         masses.append(MassCriteria(float(f), m0 * float(f), dist, run.result.status.value, errs,
                                    max(errs.values(), default=math.inf), at_mass, steps, late.result.status.value,
-                                   max(late_errs.values(), default=math.inf)))
+                                   max(late_errs.values(), default=math.inf), drift))
     own = loop_criteria(design, delay_s=delay_s, multiloop=multiloop)
     return FlightCriteria(design=design.config.name, scenario=scenario.name, kept_lightly_damped=kept,
                           masses=tuple(masses), loop_margins=own.loop_margins, disk_alpha_input=own.disk_alpha_input,
