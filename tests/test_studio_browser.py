@@ -7,7 +7,8 @@ shows the CLI's message for the failed assumption while the last good design sta
 design back; the saved TOML, run through ``helirobust design``, gives the page's gamma to 1e-6, and so does
 the saved folder; an on-demand job shows progress and is cancelled; the screenshot is not blank.
 
-The time from a changed weight to the updated page (server recompute, transfer and render) is printed
+The time from a changed weight to the updated page is printed, split into the server's recompute, the model
+updates and their serialization, the transfer with the page applying the patch, and the browser's redraw
 (``pytest -s`` shows it); it is never asserted. Set ``HELIROBUST_ARTIFACTS=DIR`` to keep the screenshot.
 """
 
@@ -53,6 +54,29 @@ def _wait_model(page, name: str, attr: str, js_condition: str, timeout=TIMEOUT_M
         f"() => {{ const d = Bokeh.documents[0]; if (!d) return false; "
         f"const m = d.get_model_by_name({json.dumps(name)}); if (!m) return false; const v = m.{attr}; "
         f"return {js_condition}; }}", timeout=timeout)
+
+
+#: Browser-side clock marks of one round trip (epoch ms, the server's clock too: same machine): ``edit`` when
+#: Enter is pressed in a weight's box, ``applied`` when the new gamma reaches the page's model (the patch
+#: received and applied), ``painted`` two animation frames later (the plots redrawn).
+_ROUND_TRIP_HOOK = """() => { window._hrRoundTrip = {}; const g = Bokeh.documents[0].get_model_by_name('gamma');
+  const now = () => performance.timeOrigin + performance.now();
+  g.connect(g.properties.tags.change, () => { const r = window._hrRoundTrip; r.applied = now();
+    requestAnimationFrame(() => requestAnimationFrame(() => { r.painted = now(); })); }); }"""
+_EDIT_HOOK = ("el => el.addEventListener('keydown', (e) => { if (e.key === 'Enter') { "
+              "window._hrRoundTrip.edit = performance.timeOrigin + performance.now(); } }, {capture: true})")
+
+
+def _print_round_trip(marks: dict, services, what: str) -> None:
+    """Print where one round trip's time went (never asserted: timings depend on the machine's load)."""
+    total = marks["painted"] - marks["edit"]
+    server = 1000 * services.timings[-1]
+    push = 1000 * services.push_timings[-1]
+    to_page = marks["applied"] - marks["edit"]
+    print(f"studio: {what}: {total:.0f} ms from the edit to the redrawn page (load average "
+          f"{os.getloadavg()[0]:.1f}): server recompute {server:.0f} ms, model updates and serialization "
+          f"{push:.0f} ms, the edit reaching the server, the patch back and the page applying it "
+          f"{to_page - server - push:.0f} ms, browser redraw {marks['painted'] - marks['applied']:.0f} ms")
 
 
 def _cli_gamma(toml: Path, out: Path) -> float:
@@ -126,12 +150,12 @@ def test_studio_in_chromium(studio, tmp_path, monkeypatch):
             s0 = _model(page, "src_sigma_S", "data.y")
             box = page.locator(".hr-param-S-w0 input")
             box.fill("4")
-            t0 = time.perf_counter()
+            page.evaluate(_ROUND_TRIP_HOOK)
+            box.evaluate(_EDIT_HOOK)
             box.press("Enter")
             _wait_model(page, "gamma", "tags", f"v.length > 0 && v[0] !== {g0!r}")
-            elapsed = time.perf_counter() - t0
-            server_ms = _model(page, "status", "text")
-            print(f"studio: W1 w0 3 -> 4: page updated {1000 * elapsed:.0f} ms after the change ({server_ms})")
+            page.wait_for_function("() => window._hrRoundTrip.painted !== undefined", timeout=TIMEOUT_MS)
+            _print_round_trip(page.evaluate("() => window._hrRoundTrip"), server.services, "W1 w0 3 -> 4")
             g1 = _model(page, "gamma", "tags")[0]
             s1 = _model(page, "src_sigma_S", "data.y")
             assert g1 != g0

@@ -398,11 +398,10 @@ def _siso_response(A, B, C, D):
         w = np.atleast_1d(np.asarray(w, dtype=float))
         if n == 0:
             return np.full(w.shape, D[0, 0], dtype=complex)
-        out = np.empty(w.shape, dtype=complex)
-        I = np.eye(n)
-        for k, wk in enumerate(w):
-            out[k] = (C @ np.linalg.solve(1j * wk * I - A, B))[0, 0] + D[0, 0]
-        return out
+        # one batched solve for the whole grid (the search grid and Brent's single points alike)
+        M = 1j * w[:, None, None] * np.eye(n) - A
+        X = np.linalg.solve(M, np.broadcast_to(B.astype(complex), (w.size,) + B.shape))
+        return (C @ X)[:, 0, 0] + D[0, 0]
 
     return L
 

@@ -19,6 +19,7 @@ Multivariable Feedback Control, 2nd ed., 2005, Sec. 3.4.6 and 9.3).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping, Sequence
 from numbers import Real
@@ -66,8 +67,20 @@ def _discretize(W: control.StateSpace, dt: float | None, prewarp: float | None, 
 
 def _first_order(num, den, dt: float | None, prewarp: float, name: str) -> control.StateSpace:
     """SISO weight ``num(s)/den(s)`` named ``name``, Tustin-discretized (prewarped at ``prewarp`` rad/s) when
-    ``dt`` is given."""
-    W = control.ss(control.tf(num, den))
+    ``dt`` is given.
+
+    The same coefficients give the same (shared) system: a design checks its weights when it is read and builds
+    them again for the synthesis, and the studio rebuilds every weight on each change while only one has
+    changed; python-control's transfer-function conversion is most of a weight's cost (about 15 ms). The
+    systems are values: nothing in the package changes a weight in place.
+    """
+    return _first_order_cached(tuple(map(float, num)), tuple(map(float, den)),
+                               None if dt is None else float(dt), float(prewarp), str(name))
+
+
+@functools.lru_cache(maxsize=256)
+def _first_order_cached(num: tuple, den: tuple, dt: float | None, prewarp: float, name: str) -> control.StateSpace:
+    W = control.ss(control.tf(list(num), list(den)))
     W = _discretize(W, dt, prewarp, name)
     return control.ss(W, inputs=1, outputs=1, name=name)
 

@@ -28,7 +28,7 @@ from typing import Any, Callable
 import numpy as np
 from bokeh.layouts import column, row
 from bokeh.models import (Button, ColumnDataSource, CustomJS, DataTable, Div, MultiChoice, NumberFormatter,
-                          Select, Slider, Spinner, TableColumn, TextInput)
+                          Range1d, Select, Slider, Spinner, TableColumn, TextInput)
 from bokeh.palettes import Category10_10
 from bokeh.plotting import figure
 
@@ -36,7 +36,7 @@ from ..errors import HelirobustError
 from ..heli.airframe import PRESET_DIR
 from ..heli.design import SUBSYSTEMS, load_design_config
 from ..heli.scenarios import list_scenarios
-from .compute import Evaluation, ModelCache, evaluate
+from .compute import OMEGA, RESPONSE_DURATION_S, Evaluation, ModelCache, evaluate
 from .export import export_figures, save_folder, save_toml
 from .jobs import JOBS, FamilyResult, FlightResult, Job, JobRunner, MuSweep
 from .session import (ROLES, Session, apply_query, parameter_kind, parameter_range, plant_file_design, schemes,
@@ -46,6 +46,19 @@ __all__ = ["Services", "StudioPage", "make_document"]
 
 _DIRECTIONS = ("forward", "lateral", "backward", "left")
 _ENGINE = {"S": "W1", "KS": "W2", "T": "W3"}
+#: The page: the controls on the left, the results on the right, each root (see StudioPage._build) in its place.
+_TEMPLATE = """{% from macros import embed %}
+{% block contents %}
+<div style="display: flex; gap: 10px; align-items: flex-start; padding: 4px">
+  <div style="display: flex; flex-direction: column; gap: 4px">
+    {{ embed(roots.controls) }} {{ embed(roots.saved) }} {{ embed(roots.link) }} {{ embed(roots.on_demand) }}
+    {{ embed(roots.progress) }}
+  </div>
+  <div style="display: flex; flex-direction: column; gap: 4px">
+    {{ embed(roots.status) }} {{ embed(roots.gamma) }} {{ embed(roots.warning) }} {{ embed(roots.plots) }}
+  </div>
+</div>
+{% endblock %}"""
 _PLOT = dict(width=430, height=270, toolbar_location="above", tools="pan,wheel_zoom,box_zoom,reset,save")
 
 
@@ -65,6 +78,9 @@ class Services:
         Default folder for saved designs and figures.
     timings : list of float
         Recompute times (s) of the evaluations so far (the page's speed, kept for the API).
+    push_timings : list of float
+        Time (s) each page took to hand a new evaluation to Bokeh: the model updates and their serialization
+        into one patch message (the browser test prints it as part of the round trip).
     """
 
     start: Callable[[], Session]
@@ -72,6 +88,7 @@ class Services:
     executor: ThreadPoolExecutor = field(default_factory=lambda: ThreadPoolExecutor(1, "studio-eval"))
     out_dir: Path = field(default_factory=lambda: Path.cwd() / "studio-designs")
     timings: list = field(default_factory=list)
+    push_timings: list = field(default_factory=list)
     lock: threading.Lock = field(default_factory=threading.Lock)
 
     def evaluate(self, config) -> Evaluation:
@@ -210,19 +227,27 @@ class StudioPage:
             self.title, Div(text="<b>Plant</b>"), row(self.airframe, self.subsystem), row(self.speed, self.direction),
             self.mass, row(self.load_path, self.load_button), Div(text="<b>Loop</b>"), self.scheme, self.tracked,
             self.measured, self.gamma_rel, Div(text="<b>Weights</b>"), self.weights, Div(text="<b>Design</b>"),
-            row(self.undo, self.redo), self.save_path, row(self.save_toml, self.save_folder, self.export), self.saved,
-            self.link, Div(text="<b>On demand</b>"), self.scenario, row(*self.job_buttons[:2]),
-            row(*self.job_buttons[2:], self.cancel), self.progress, width=350)
-        plots = column(self.status, self.gamma, self.warning, row(*self.sigma_figs), row(self.pole_fig, self.step_fig,
-                       self.dist_fig), row(self.margin_table, self.job_fig, self.mu_fig))
-        self.doc.add_root(row(controls, plots, name="studio"))
+            row(self.undo, self.redo), self.save_path, row(self.save_toml, self.save_folder, self.export), width=350,
+            name="controls")
+        on_demand = column(Div(text="<b>On demand</b>"), self.scenario, row(*self.job_buttons[:2]),
+                           row(*self.job_buttons[2:], self.cancel), width=350, name="on_demand")
+        plots = column(row(*self.sigma_figs), row(self.pole_fig, self.step_fig, self.dist_fig),
+                       row(self.margin_table, self.job_fig, self.mu_fig), name="plots")
+        # Every text that changes on an update is a root of its own: BokehJS lays out the whole root of a
+        # changed text again (every plot's axes measured), so one shared root would be laid out several times
+        # per update. The template places the roots (docs/studio.md, "Speed").
+        for root in (controls, self.saved, self.link, on_demand, self.progress, self.status, self.gamma, self.warning,
+                     plots):
+            self.doc.add_root(root)
+        self.doc.template = _TEMPLATE
         self.doc.title = "helirobust studio"
 
     def _build_plots(self) -> None:
         self.sigma_src, self.sigma_figs = {}, []
         for role in ROLES:
+            # the frequency grid is fixed, so is the x range: a change recomputes and re-lays out the y axis only
             f = figure(title=f"sigma_max({role})", x_axis_type="log", y_axis_type="log", name=f"sigma_{role}",
-                       x_axis_label="rad/s", **_PLOT)
+                       x_axis_label="rad/s", x_range=Range1d(float(OMEGA[0]), float(OMEGA[-1])), **_PLOT)
             src = {k: ColumnDataSource(data=dict(x=[], y=[]), name=f"src_{k}_{role}")
                    for k in ("sigma", "bound", "scaled", "tight")}
             f.line("x", "y", source=src["sigma"], line_width=2, legend_label=f"sigma_max({role})")
@@ -240,9 +265,11 @@ class StudioPage:
         self.pole_fig.legend.location = "top_left"
         self.pole_fig.legend.label_text_font_size = "8pt"
         self.step_src = ColumnDataSource(data=dict(xs=[], ys=[], label=[], color=[], dash=[]))
-        self.step_fig = figure(title="unit steps (linear)", name="steps", x_axis_label="s", **_PLOT)
+        self.step_fig = figure(title="unit steps (linear)", name="steps", x_axis_label="s",
+                               x_range=Range1d(0.0, RESPONSE_DURATION_S), **_PLOT)
         self.dist_src = ColumnDataSource(data=dict(xs=[], ys=[], label=[], color=[], dash=[]))
-        self.dist_fig = figure(title="unit input disturbance (linear)", name="disturbance", x_axis_label="s", **_PLOT)
+        self.dist_fig = figure(title="unit input disturbance (linear)", name="disturbance", x_axis_label="s",
+                               x_range=Range1d(0.0, RESPONSE_DURATION_S), **_PLOT)
         for f, src in ((self.step_fig, self.step_src), (self.dist_fig, self.dist_src)):
             f.multi_line("xs", "ys", source=src, color="color", line_dash="dash", legend_field="label", line_width=2)
             f.legend.label_text_font_size = "8pt"
@@ -573,11 +600,14 @@ class StudioPage:
 
     def _show(self, ev: Evaluation) -> None:
         # one message for every change below, so the page lays out and redraws once
+        t0 = time.perf_counter()
         self.doc.hold("combine")
         try:
             self._show_evaluation(ev)
         finally:
-            self.doc.unhold()
+            self.doc.unhold()  # serializes the held changes into one patch message
+        self.services.push_timings.append(time.perf_counter() - t0)
+        del self.services.push_timings[:-200]
 
     def _show_evaluation(self, ev: Evaluation) -> None:
         self.evaluation = ev
@@ -607,26 +637,27 @@ class StudioPage:
                              + "".join(f"<br>note: {html.escape(n)}" for n in notes) + "</div>")
         for p in ev.sigma:
             src = self.sigma_src[p.role]
-            src["sigma"].data = dict(x=p.omega, y=p.sigma)
+            _set_data(src["sigma"], dict(x=p.omega, y=p.sigma))
             if p.bound is None:
                 for k in ("bound", "scaled", "tight"):
-                    src[k].data = dict(x=[], y=[])
+                    _set_data(src[k], dict(x=[], y=[]))
             else:
-                src["bound"].data = dict(x=p.omega, y=p.bound)
-                src["scaled"].data = dict(x=p.omega, y=p.gamma * p.bound)
+                _set_data(src["bound"], dict(x=p.omega, y=p.bound))
+                _set_data(src["scaled"], dict(x=p.omega, y=p.gamma * p.bound))
                 k = p.tightest_index
-                src["tight"].data = dict(x=[p.omega[k]], y=[p.sigma[k]])
+                _set_data(src["tight"], dict(x=[float(p.omega[k])], y=[float(p.sigma[k])]))
         pm = ev.poles
         kinds = np.where(pm.cancelled, "cancelled plant mode", "closed-loop pole")
-        self.pole_src.data = dict(x=pm.closed_loop.real, y=pm.closed_loop.imag, kind=list(kinds),
-                                  color=["firebrick" if c else "navy" for c in pm.cancelled])
-        self.step_src.data = _lines(ev.responses.t, ev.responses.steps, "step")
-        self.dist_src.data = _lines(ev.responses.t, ev.responses.disturbances, "du")
+        _set_data(self.pole_src, dict(x=pm.closed_loop.real, y=pm.closed_loop.imag, kind=list(kinds),
+                                      color=["firebrick" if c else "navy" for c in pm.cancelled]))
+        _set_data(self.step_src, _lines(ev.responses.t, ev.responses.steps, "step"))
+        _set_data(self.dist_src, _lines(ev.responses.t, ev.responses.disturbances, "du"))
         m = ev.margins
-        self.margin_src.data = dict(channel=[x.channel for x in m], disk_alpha=[x.disk_alpha for x in m],
-                                    disk_gm=[x.disk_gain_margin_db for x in m],
-                                    disk_pm=[x.disk_phase_margin_deg for x in m], gm=[x.gain_margin_db for x in m],
-                                    pm=[x.phase_margin_deg for x in m], wc=[x.crossover_rad_s for x in m])
+        _set_data(self.margin_src, dict(channel=[x.channel for x in m], disk_alpha=[x.disk_alpha for x in m],
+                                        disk_gm=[x.disk_gain_margin_db for x in m],
+                                        disk_pm=[x.disk_phase_margin_deg for x in m],
+                                        gm=[x.gain_margin_db for x in m], pm=[x.phase_margin_deg for x in m],
+                                        wc=[x.crossover_rad_s for x in m]))
         if not self.tracked.options:
             self._syncing = True
             try:
@@ -743,6 +774,32 @@ def _step(v: float) -> float:
     if not (v > 0 and math.isfinite(v)):
         return 0.1
     return float(f"{0.05 * v:.0e}")
+
+
+def _same(a, b) -> bool:
+    """Whether two columns of a data source hold the same values (arrays, or lists of arrays for multi_line)."""
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return np.shape(a) == np.shape(b) and bool(np.array_equal(a, b))
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    return a == b
+
+
+def _set_data(source: ColumnDataSource, data: dict) -> None:
+    """Send only what changed: the columns whose values differ, or the whole data when its shape changed.
+
+    A weight change moves sigma(S) but not the frequency grid, nor usually the other maps' bounds or the
+    steps' time axis: sending the unchanged columns again would be most of each update's bytes, and BokehJS
+    redraws a plot only when one of its sources changes.
+    """
+    old = source.data
+    lengths = {len(v) for v in data.values()}
+    if set(old) != set(data) or len(lengths) > 1 or {len(v) for v in old.values()} != lengths:
+        source.data = data
+        return
+    changed = {k: v for k, v in data.items() if not _same(old[k], v)}
+    if changed:
+        source.data.update(changed)
 
 
 def _lines(t: np.ndarray, runs: dict, prefix: str) -> dict:

@@ -21,8 +21,9 @@ on it exactly (:func:`helirobust.robust.lsim.simulate`, zero-order hold, exact f
 **Cancelled modes.** The S/KS design cancels the stable poles of the plant with zeros of the controller
 (Skogestad & Postlethwaite, *Multivariable Feedback Control*, 2nd ed., Sec. 3.8, "pole-zero cancellations
 in S/KS designs"): such a plant pole stays a pole of the closed loop, invisible in the tracking response but
-present in the response to an input disturbance. A closed-loop pole within ``CANCEL_RTOL`` (relative) of a
-plant pole is flagged as cancelled.
+present in the response to an input disturbance. The poles are the loop's pole table
+(:func:`helirobust.robust.pole_table.pole_table`, as ``helirobust design`` writes it): a plant pole it finds
+again in the closed loop within ``CANCEL_RTOL`` (relative) is flagged as cancelled.
 
 **Margins** (:func:`helirobust.robust.margins.loop_at_a_time`): each plant input broken in turn with the
 others closed, the controller as the output feedback ``u = +K_y y`` (:func:`helirobust.heli.baselines.feedback_form`):
@@ -49,6 +50,7 @@ from ..robust.lsim import simulate
 from ..robust.margins import loop_at_a_time
 from ..robust.mixsyn import channel_weight
 from ..robust.plant import GeneralizedPlant, reorder
+from ..robust.pole_table import PoleTable, pole_table
 
 __all__ = [
     "CANCEL_RTOL",
@@ -61,15 +63,19 @@ __all__ = [
     "evaluate",
 ]
 
-#: Relative distance below which a closed-loop pole counts as a plant pole the controller cancels.
+#: Relative distance below which a closed-loop pole counts as a plant pole the controller cancels (the pole
+#: table's ``rel_tol``).
 CANCEL_RTOL = 1e-4
-#: Frequency grid of the sigma plots (rad/s): 10^-3 to 10^3, 50 points per decade.
-OMEGA = np.logspace(-3, 3, 301)
+#: Frequency grid of the sigma plots (rad/s): 10^-3 to 10^3, 200 points (about 33 per decade, one every 3 or 4
+#: pixels of a plot 430 pixels wide; more points would only cost transfer and drawing time on every change).
+OMEGA = np.logspace(-3, 3, 200)
 #: Search grid of the classical margins (rad/s).
 MARGIN_OMEGA = np.logspace(-3, 3, 120)
-#: Length (s) and step (s) of the unit-step and input-disturbance responses.
+#: Length (s) and step (s) of the unit-step and input-disturbance responses: 201 samples per line. The
+#: zero-order-hold simulation is exact at the samples for a step input at any step, so a coarser step loses
+#: nothing but resolution of the drawn line.
 RESPONSE_DURATION_S = 5.0
-RESPONSE_DT_S = 0.01
+RESPONSE_DT_S = 0.025
 
 
 @dataclass(frozen=True)
@@ -115,24 +121,43 @@ class SigmaPanel:
 class PoleMap:
     """Closed-loop poles, the plant's and the controller's, with the cancelled plant modes.
 
+    The closed-loop and plant poles are the loop's :func:`helirobust.robust.pole_table.pole_table` (the table
+    ``helirobust design`` writes), with ``CANCEL_RTOL`` as its distance for a kept plant pole: a plant pole the
+    controller cancels is one the table finds again in the closed loop.
+
     Attributes
     ----------
-    closed_loop : numpy.ndarray
-        Closed-loop poles (1/s).
-    cancelled : numpy.ndarray of bool
-        ``closed_loop[i]`` sits on a plant pole (within ``CANCEL_RTOL``): a mode the controller cancels.
-    plant, controller : numpy.ndarray
-        Open-loop poles of ``G`` and of ``K`` (1/s).
+    table : PoleTable
+        Closed-loop poles sorted by natural frequency, with damping; plant poles with ``open_loop_kept``.
+    controller : numpy.ndarray
+        Open-loop poles of ``K`` (1/s).
     """
 
-    closed_loop: np.ndarray
-    cancelled: np.ndarray
-    plant: np.ndarray
+    table: PoleTable
     controller: np.ndarray
 
     @property
+    def closed_loop(self) -> np.ndarray:
+        """Closed-loop poles (1/s), in the table's order."""
+        return np.array([complex(p.real, p.imag) for p in self.table.poles], dtype=complex)
+
+    @property
+    def plant(self) -> np.ndarray:
+        """Poles of ``G`` (1/s)."""
+        return np.array([complex(p.real, p.imag) for p in self.table.open_loop], dtype=complex)
+
+    @property
+    def cancelled(self) -> np.ndarray:
+        """``closed_loop[i]`` is the closed-loop pole nearest a kept plant pole: a mode the controller cancels."""
+        cl = self.closed_loop
+        out = np.zeros(cl.size, dtype=bool)
+        for p in self.table.kept:
+            out[int(np.argmin(np.abs(cl - complex(p.real, p.imag))))] = True
+        return out
+
+    @property
     def spectral_abscissa(self) -> float:
-        return float(np.max(self.closed_loop.real)) if self.closed_loop.size else float("-inf")
+        return max((p.real for p in self.table.poles), default=float("-inf"))
 
 
 @dataclass(frozen=True)
@@ -245,7 +270,7 @@ class Evaluation:
             "closed_loop_poles": [[float(z.real), float(z.imag)] for z in self.poles.closed_loop],
             "cancelled_poles": [[float(z.real), float(z.imag)]
                                 for z in self.poles.closed_loop[self.poles.cancelled]],
-            "spectral_abscissa": self.poles.spectral_abscissa,
+            "spectral_abscissa": self.poles.spectral_abscissa, "min_damping": self.poles.table.min_damping,
             "controller_order": int(self.controller.nstates),
             "margins": [{"channel": m.channel, "disk_alpha": m.disk_alpha,
                          "disk_gain_margin_db": m.disk_gain_margin_db,
@@ -292,8 +317,15 @@ def _sigma_max(H: np.ndarray) -> np.ndarray:
 
 
 def _inverse_bound(W, channels, label: str, omega: np.ndarray) -> np.ndarray | None:
-    """``sigma_max(W^-1)`` on ``omega`` of a diagonal weight (``1 / sigma_min(W)``)."""
-    Ws = channel_weight(W, channels, label)
+    """``sigma_max(W^-1)`` on ``omega`` of a diagonal weight (``1 / sigma_min(W)``).
+
+    The generalized plant's spec holds each weight already assembled on its channels; only another form (a
+    number, a SISO weight repeated) is assembled here.
+    """
+    if isinstance(W, control.StateSpace) and W.ninputs == W.noutputs == len(channels):
+        Ws = W
+    else:
+        Ws = channel_weight(W, channels, label)
     if Ws is None:
         return None
     sv = np.linalg.svd(freqresp(Ws, omega), compute_uv=False)
@@ -322,16 +354,12 @@ def _panel(role: str, omega, s, bound, gamma) -> SigmaPanel:
     return SigmaPanel(role, omega, s, bound, gamma, k, float(margin[k]))
 
 
+def _eig(sys: control.StateSpace) -> np.ndarray:
+    return np.linalg.eigvals(np.asarray(sys.A, dtype=float)) if sys.nstates else np.zeros(0, complex)
+
+
 def _poles(CL: control.StateSpace, G: control.StateSpace, K: control.StateSpace) -> PoleMap:
-    cl = np.linalg.eigvals(np.asarray(CL.A, dtype=float)) if CL.nstates else np.zeros(0, complex)
-    pg = np.linalg.eigvals(np.asarray(G.A, dtype=float)) if G.nstates else np.zeros(0, complex)
-    pk = np.linalg.eigvals(np.asarray(K.A, dtype=float)) if K.nstates else np.zeros(0, complex)
-    if cl.size and pg.size:
-        dist = np.abs(cl[:, None] - pg[None, :]) / np.maximum(1.0, np.abs(pg[None, :]))
-        cancelled = np.min(dist, axis=1) <= CANCEL_RTOL
-    else:
-        cancelled = np.zeros(cl.size, dtype=bool)
-    return PoleMap(cl, cancelled, pg, pk)
+    return PoleMap(pole_table(_eig(CL), _eig(G), rel_tol=CANCEL_RTOL), _eig(K))
 
 
 def _margins(G: control.StateSpace, K: control.StateSpace) -> tuple[InputMargin, ...]:
