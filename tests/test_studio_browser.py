@@ -5,7 +5,9 @@ a weight typed into its control changes gamma and the sigma(S) plot, and the lin
 a value out of range is refused by the control; switching to the S/T scheme (no weight on the controls)
 shows the CLI's message for the failed assumption while the last good design stays on screen; undo brings the
 design back; the saved TOML, run through ``helirobust design``, gives the page's gamma to 1e-6, and so does
-the saved folder; an on-demand job shows progress and is cancelled; the screenshot is not blank.
+the saved folder; an on-demand job shows progress and is cancelled; the signal-based scheme, chosen in the
+page, has a control for its disturbance weight, whose change moves gamma, and its saved TOML gives that gamma
+in ``helirobust design``; the screenshot is not blank.
 
 The time from a changed weight to the updated page is printed, split into the server's recompute, the model
 updates and their serialization, the transfer with the page applying the patch, and the browser's redraw
@@ -223,7 +225,32 @@ def test_studio_in_chromium(studio, tmp_path, monkeypatch):
             assert "family: done" in _model(page, "progress", "text")
             assert len(_model(page, "src_job", "data.xs")) > 0
 
-            # 8. a screenshot that is not blank
+            # 8. the signal-based scheme: its disturbance weight has controls of its own; a change moves gamma, and
+            #    the saved TOML gives that gamma in helirobust design
+            g_mixed = _model(page, "gamma", "tags")[0]
+            page.locator(".hr-scheme select").select_option("signal-based")
+            _wait_model(page, "gamma", "tags", f"v[0] !== {g_mixed!r}")
+            page.wait_for_selector(".hr-ok", timeout=TIMEOUT_MS)
+            assert "signal-based" in _model(page, "gamma", "text")
+            g_sb = _model(page, "gamma", "tags")[0]
+            wd = page.locator(".hr-param-disturbance-gain input")
+            wd.fill("0.05")
+            wd.press("Enter")
+            _wait_model(page, "gamma", "tags", f"v[0] !== {g_sb!r}")
+            g_wd = _model(page, "gamma", "tags")[0]
+            page.wait_for_function("() => window.location.search.includes('w.disturbance.gain=0.05')",
+                                   timeout=TIMEOUT_MS)
+            page.locator(".hr-save_path input").fill(str(out / "hover-signal"))
+            page.locator(".hr-save_path input").press("Enter")
+            page.locator(".hr-save_toml button").click()
+            page.wait_for_function("() => Bokeh.documents[0].get_model_by_name('saved').text"
+                                   ".includes('hover-signal.toml')", timeout=TIMEOUT_MS)
+            saved = load_design_config(out / "hover-signal.toml")
+            assert saved.scheme == "signal-based" and saved.raw["weights"]["disturbance"]["gain"] == 0.05
+            assert _cli_gamma(out / "hover-signal.toml", tmp_path / "cli-signal") == pytest.approx(g_wd, rel=1e-6,
+                                                                                                  abs=0)
+
+            # 9. a screenshot that is not blank
             shot = tmp_path / "studio.png"
             page.screenshot(path=str(shot), full_page=True)
             from matplotlib.image import imread

@@ -176,3 +176,37 @@ def test_signal_based_scheme_round_trips_through_a_saved_toml(tmp_path):
     hover = Session.open("hover")
     hover.set_scheme("signal-based")
     assert hover.config().scheme == "signal-based" and "T" not in hover.design["weights"]
+
+
+def test_signal_based_weights_are_edited_like_the_others_and_travel_in_the_link():
+    from helirobust.studio.compute import ModelCache, evaluate
+
+    hover = Session.open("hover")
+    with pytest.raises(ConfigError, match="signal-based"):
+        hover.set_performance(["p"])
+    hover.set_scheme("signal-based")
+    # the scheme starts with a disturbance on each control (the hover-velocity preset's 0.02)
+    assert hover.design["weights"]["disturbance"] == {"form": "constant", "gain": 0.02}
+    models = ModelCache()
+    g0 = evaluate(hover.config(), models).gamma
+    hover.edit({"weights.disturbance.gain": 0.05})
+    g1 = evaluate(hover.config(), models).gamma
+    assert g1 != g0  # a larger disturbance to reject: another design (regression check: 0.78702 -> 0.78829)
+    hover.set_performance(["p", "q"])
+    d = hover.design
+    assert d["tracking"]["performance"] == ["p", "q"] and d["weights"]["performance"] == {"form": "constant",
+                                                                                           "gain": 1.0}
+    hover.edit({"weights.performance.channels.q.gain": 0.5})
+    hover.set_performance(["p"])  # q's own value goes with q
+    assert hover.design["weights"]["performance"] == {"form": "constant", "gain": 1.0}
+    assert hover.config().tracking.performance == ("p",)
+    # the link carries the scheme and the weighted outputs: opened on the S/KS preset, it is this design
+    back = apply_query(Session.open("hover").design, parse_qs(hover.link_query()))
+    assert back["synthesis"]["scheme"] == "signal-based" and back["tracking"]["performance"] == ["p"]
+    assert back["weights"] == hover.design["weights"]
+    hover.set_performance([])
+    assert "performance" not in hover.design["weights"] and "performance" not in hover.design["tracking"]
+    # and a mixed-sensitivity link opened on a signal-based preset drops what only that scheme has
+    mixed = Session.open("hover")
+    again = apply_query(Session.open("hover-velocity").design, parse_qs(mixed.link_query()))
+    assert "scheme" not in again["synthesis"] and "performance" not in again["tracking"]

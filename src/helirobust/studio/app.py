@@ -39,13 +39,15 @@ from ..heli.scenarios import list_scenarios
 from .compute import OMEGA, RESPONSE_DURATION_S, Evaluation, ModelCache, evaluate
 from .export import export_figures, save_folder, save_toml
 from .jobs import JOBS, FamilyResult, FlightResult, Job, JobRunner, MuSweep
-from .session import (ROLES, Session, apply_query, parameter_kind, parameter_range, plant_file_design, schemes,
-                      weight_forms)
+from .session import (ROLES, SIGNAL_BASED, SIGNAL_ROLES, Session, apply_query, parameter_kind, parameter_range,
+                      plant_file_design, schemes, weight_forms)
 
 __all__ = ["Services", "StudioPage", "make_document"]
 
 _DIRECTIONS = ("forward", "lateral", "backward", "left")
-_ENGINE = {"S": "W1", "KS": "W2", "T": "W3"}
+_ENGINE = {"S": "W1", "KS": "W2", "T": "W3", "disturbance": "Wd", "performance": "Wp"}
+#: Every weight the page edits: the mixed-sensitivity roles and the signal-based scheme's own.
+_EDITED = {**ROLES, **SIGNAL_ROLES}
 #: The page: the controls on the left, the results on the right, each root (see StudioPage._build) in its place.
 _TEMPLATE = """{% from macros import embed %}
 {% block contents %}
@@ -122,7 +124,7 @@ def _session_from_request(doc, services: Services) -> tuple[Session, str | None]
             session = Session.open(args["config"][-1])
         else:
             session = services.start()
-        if any(k.startswith("w.") or k == "gamma_rel" for k in args):
+        if any(k.startswith("w.") or k in ("gamma_rel", "scheme", "performance") for k in args):
             session = Session(apply_query(session.design, args), base_dir=session.base_dir, source=session.source,
                               origin=session.origin)
         return session, None
@@ -184,6 +186,9 @@ class StudioPage:
         self.tracked.on_change("value", partial(self._on_tracking, "tracked"))
         self.measured = MultiChoice(title="measurements", options=[], name="measurements", width=330)
         self.measured.on_change("value", partial(self._on_tracking, "measurements"))
+        self.performance = MultiChoice(title="weighted outputs (W_p; signal-based)", options=[], name="performance",
+                                       width=330)
+        self.performance.on_change("value", self._on_performance)
         self.gamma_rel = Spinner(title="gamma_rel (design at gamma_rel x gamma_opt)", low=1.0, high=10.0, step=0.01,
                                  name="gamma_rel", width=250)
         self.gamma_rel.on_change("value", self._on_gamma_rel)
@@ -220,13 +225,13 @@ class StudioPage:
         self._build_plots()
         for w in (self.status, self.gamma, self.warning, self.airframe, self.speed, self.direction, self.mass,
                   self.subsystem, self.load_path, self.load_button, self.scheme, self.tracked, self.measured,
-                  self.gamma_rel, self.undo, self.redo, self.save_path, self.save_toml, self.save_folder,
+                  self.performance, self.gamma_rel, self.undo, self.redo, self.save_path, self.save_toml, self.save_folder,
                   self.export, self.saved, self.link, self.scenario, self.cancel, self.progress, *self.job_buttons):
             w.css_classes = list(w.css_classes) + [f"hr-{w.name}"]
         controls = column(
             self.title, Div(text="<b>Plant</b>"), row(self.airframe, self.subsystem), row(self.speed, self.direction),
             self.mass, row(self.load_path, self.load_button), Div(text="<b>Loop</b>"), self.scheme, self.tracked,
-            self.measured, self.gamma_rel, Div(text="<b>Weights</b>"), self.weights, Div(text="<b>Design</b>"),
+            self.measured, self.performance, self.gamma_rel, Div(text="<b>Weights</b>"), self.weights, Div(text="<b>Design</b>"),
             row(self.undo, self.redo), self.save_path, row(self.save_toml, self.save_folder, self.export), width=350,
             name="controls")
         on_demand = column(Div(text="<b>On demand</b>"), self.scenario, row(*self.job_buttons[:2]),
@@ -318,6 +323,8 @@ class StudioPage:
             self._sync_tracking_options()
             self.tracked.value = list(s.get("tracking.tracked", []))
             self.measured.value = list(s.get("tracking.measurements", []))
+            self.performance.value = list(s.get("tracking.performance", []))
+            self.performance.visible = s.scheme == SIGNAL_BASED
             self._build_weights()
             if not self.save_path.value:
                 self.save_path.value = str(self.services.out_dir / str(s.get("name", "design")))
@@ -337,10 +344,11 @@ class StudioPage:
         opts = outputs + [c for c in cur if c not in outputs]
         self.tracked.options = opts
         self.measured.options = opts
+        self.performance.options = opts + [c for c in self.session.get("tracking.performance", []) if c not in opts]
 
     def _channels(self, role: str) -> list[str]:
-        if ROLES[role][1] == "tracked":
-            return list(self.session.get("tracking.tracked", []))
+        if _EDITED[role][1] in ("tracked", "performance"):
+            return list(self.session.get(f"tracking.{_EDITED[role][1]}", []))
         try:
             return list(self.session.config().plant.controls)
         except HelirobustError:
@@ -350,11 +358,11 @@ class StudioPage:
         """One block per weight of the scheme: channel, form and a spinner and log slider per parameter."""
         blocks = []
         forms = weight_forms()
-        for role in ROLES:
+        for role in _EDITED:
             table = self.session.get(f"weights.{role}")
             if table is None:
                 continue
-            what = ROLES[role][0]
+            what = _EDITED[role][0]
             chan = Select(title=f"{_ENGINE[role]} on {what}: channel", name=f"channel_{role}", width=190,
                           css_classes=[f"hr-channel-{role}"],
                           options=["all channels"] + self._channels(role),
@@ -475,6 +483,16 @@ class StudioPage:
                     if ch not in new:
                         edits[f"weights.{role}.channels.{ch}"] = None
         self._edit(edits)
+        self._after_structural_edit()
+
+    def _on_performance(self, attr, old, new) -> None:
+        if self._syncing:
+            return
+        try:
+            self.session.set_performance(new)
+        except HelirobustError as exc:
+            self._warn(str(exc))
+            return
         self._after_structural_edit()
 
     def _on_gamma_rel(self, attr, old, new) -> None:

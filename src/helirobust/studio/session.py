@@ -9,8 +9,8 @@ is always something ``helirobust design`` reads: every edit is a dotted design-f
 **Schemes and weight forms** are read from the design layer, not listed here: :func:`schemes` gives the
 weight roles a design can combine and :func:`weight_forms` the forms of one weight with their parameters.
 
-**The link.** :func:`link_query` writes the weights (and the synthesis' ``gamma_rel``) as query parameters
-``w.<role>.<param>=<value>`` (``w.S.channels.phi.w0=2.5`` for a channel's own value), next to the design it
+**The link.** :func:`link_query` writes the weights (and the synthesis' ``gamma_rel``, the scheme and a
+signal-based design's weighted outputs) as query parameters ``w.<role>.<param>=<value>`` (``w.S.channels.phi.w0=2.5`` for a channel's own value), next to the design it
 started from (``config=hover`` or ``design=/path/to/folder``); :func:`apply_query` reads them back onto that
 design. Numbers are written with ``repr``, so a link restores the weights exactly.
 """
@@ -30,6 +30,7 @@ from ..heli.design import WEIGHT_FORMS, DesignConfig, load_design_config, parse_
 
 __all__ = [
     "ROLES",
+    "SIGNAL_ROLES",
     "Scheme",
     "SIGNAL_BASED",
     "schemes",
@@ -47,6 +48,11 @@ __all__ = [
 #: The weight roles of a mixed-sensitivity design (design-file table -> what it weights, keyed by).
 ROLES: dict[str, tuple[str, str]] = {"S": ("sensitivity S", "tracked"), "KS": ("control sensitivity KS", "controls"),
                                      "T": ("complementary sensitivity T", "tracked")}
+
+#: The weights only the signal-based scheme has (design-file table -> what it weights, keyed by): W_d on the
+#: input disturbances (one per control) and W_p on the weighted outputs (``tracking.performance``).
+SIGNAL_ROLES: dict[str, tuple[str, str]] = {"disturbance": ("input disturbance", "controls"),
+                                            "performance": ("weighted outputs", "performance")}
 
 #: Range the controls accept for each weight parameter (the weights' own checks refuse the rest with the
 #: design's message). A parameter of a form added later gets ``_ANY_RANGE``.
@@ -75,6 +81,10 @@ _DEFAULT_WEIGHTS: dict[str, dict[str, dict[str, Any]]] = {
           "constant": {"gain": 0.5}, "tf": {"num": [1.0, 10.0], "den": [0.1, 20.0]},
           "zpk": {"zeros": [-10.0], "poles": [-200.0], "gain": 10.0},
           "control": {"dc_bound": 2.0, "hf_bound": 0.1, "w0": 20.0}},
+    # signal-based: a 0.02 rad disturbance on every control, unit weight on each weighted output (the
+    # hover-velocity preset's values)
+    "disturbance": {"constant": {"gain": 0.02}},
+    "performance": {"constant": {"gain": 1.0}},
 }
 
 
@@ -292,6 +302,8 @@ class Session:
         edits: dict[str, Any] = {}
         if name == SIGNAL_BASED:
             edits["synthesis.scheme"] = SIGNAL_BASED
+            if "disturbance" not in w:  # the scheme is about input disturbances: start with one on each control
+                edits["weights.disturbance"] = default_weight("disturbance", "constant")
         elif self.scheme == SIGNAL_BASED:
             edits.update({"synthesis.scheme": None, **{k: None for k in _SIGNAL_BASED_ONLY}})
         for role in ROLES:
@@ -299,6 +311,28 @@ class Session:
                 edits[f"weights.{role}"] = default_weight(role)
             elif role not in known[name].roles and role in w:
                 edits[f"weights.{role}"] = None
+        return self.edit(edits)
+
+    def set_performance(self, outputs) -> dict:
+        """Weight ``outputs`` as the signal-based scheme's performance outputs (``tracking.performance``).
+
+        The first output adds a performance weight (unit gain), an empty list removes it; per-channel values of
+        outputs no longer weighted are dropped.
+        """
+        outputs = [str(o) for o in outputs]
+        if outputs and self.scheme != SIGNAL_BASED:
+            raise ConfigError("tracking.performance", "weighted outputs belong to the signal-based scheme "
+                                                      "(choose it first)")
+        edits: dict[str, Any] = {"tracking.performance": outputs or None}
+        table = self.get("weights.performance")
+        if not outputs:
+            edits["weights.performance"] = None
+        elif table is None:
+            edits["weights.performance"] = default_weight("performance", "constant")
+        else:
+            own = {ch: v for ch, v in table.get("channels", {}).items() if ch in outputs}
+            table.pop("channels", None)
+            edits["weights.performance"] = {**table, **({"channels": own} if own else {})}
         return self.edit(edits)
 
     # -- history ---------------------------------------------------------------------------------------------
@@ -349,6 +383,11 @@ def link_query(design: Mapping[str, Any], origin: Mapping[str, str]) -> str:
     syn = design.get("synthesis", {})
     if "gamma_rel" in syn:
         pairs.append(("gamma_rel", repr(float(syn["gamma_rel"]))))
+    # the scheme always (the design the link starts from may have another), its weighted outputs with it
+    scheme = str(syn.get("scheme", "mixed-sensitivity"))
+    pairs.append(("scheme", scheme))
+    if scheme == SIGNAL_BASED:
+        pairs.append(("performance", json.dumps(list(design.get("tracking", {}).get("performance", [])))))
     pairs += _flatten(design.get("weights", {}), "w")
     return urlencode(pairs)
 
@@ -388,6 +427,16 @@ def apply_query(design: Mapping[str, Any], query: Mapping[str, Any]) -> dict:
         value = value.decode() if isinstance(value, bytes) else str(value)
         if key == "gamma_rel":
             out.setdefault("synthesis", {})["gamma_rel"] = _number_or_text(value)
+        elif key == "scheme":
+            out.setdefault("synthesis", {})["scheme"] = value
+            if value != SIGNAL_BASED:
+                out["synthesis"].pop("scheme")
+                out.get("tracking", {}).pop("performance", None)
+        elif key == "performance":
+            outputs = _number_or_text(value)
+            if not isinstance(outputs, list):
+                raise ConfigError("link", f"performance must be a list of outputs, got {value!r}")
+            _set(out, "tracking.performance", outputs or None)
         elif key.startswith("w."):
             parts = key.split(".")[1:]
             if len(parts) < 2 or not all(parts):
