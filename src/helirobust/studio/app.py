@@ -45,7 +45,7 @@ from .session import (ROLES, SIGNAL_BASED, SIGNAL_ROLES, Session, apply_query, p
 __all__ = ["Services", "StudioPage", "make_document"]
 
 _DIRECTIONS = ("forward", "lateral", "backward", "left")
-_ENGINE = {"S": "W1", "KS": "W2", "T": "W3", "disturbance": "Wd", "performance": "Wp"}
+_ENGINE = {"S": "W1", "KS": "W2", "T": "W3", "disturbance": "Wd", "performance": "Wp", "output": "Wt"}
 #: Every weight the page edits: the mixed-sensitivity roles and the signal-based scheme's own.
 _EDITED = {**ROLES, **SIGNAL_ROLES}
 #: The page: the controls on the left, the results on the right, each root (see StudioPage._build) in its place.
@@ -225,13 +225,15 @@ class StudioPage:
         self._build_plots()
         for w in (self.status, self.gamma, self.warning, self.airframe, self.speed, self.direction, self.mass,
                   self.subsystem, self.load_path, self.load_button, self.scheme, self.tracked, self.measured,
-                  self.performance, self.gamma_rel, self.undo, self.redo, self.save_path, self.save_toml, self.save_folder,
-                  self.export, self.saved, self.link, self.scenario, self.cancel, self.progress, *self.job_buttons):
+                  self.performance, self.gamma_rel, self.undo, self.redo, self.save_path, self.save_toml,
+                  self.save_folder, self.export, self.saved, self.link, self.scenario, self.cancel, self.progress,
+                  *self.job_buttons):
             w.css_classes = list(w.css_classes) + [f"hr-{w.name}"]
         controls = column(
             self.title, Div(text="<b>Plant</b>"), row(self.airframe, self.subsystem), row(self.speed, self.direction),
             self.mass, row(self.load_path, self.load_button), Div(text="<b>Loop</b>"), self.scheme, self.tracked,
-            self.measured, self.performance, self.gamma_rel, Div(text="<b>Weights</b>"), self.weights, Div(text="<b>Design</b>"),
+            self.measured, self.performance, self.gamma_rel, Div(text="<b>Weights</b>"), self.weights,
+            Div(text="<b>Design</b>"),
             row(self.undo, self.redo), self.save_path, row(self.save_toml, self.save_folder, self.export), width=350,
             name="controls")
         on_demand = column(Div(text="<b>On demand</b>"), self.scenario, row(*self.job_buttons[:2]),
@@ -347,8 +349,11 @@ class StudioPage:
         self.performance.options = opts + [c for c in self.session.get("tracking.performance", []) if c not in opts]
 
     def _channels(self, role: str) -> list[str]:
-        if _EDITED[role][1] in ("tracked", "performance"):
-            return list(self.session.get(f"tracking.{_EDITED[role][1]}", []))
+        keyed = _EDITED[role][1]
+        if keyed in ("tracked", "performance"):
+            return list(self.session.get(f"tracking.{keyed}", []))
+        if keyed == "sensed":
+            return list(self.session.get("tracking.tracked", [])) + list(self.session.get("tracking.measurements", []))
         try:
             return list(self.session.config().plant.controls)
         except HelirobustError:

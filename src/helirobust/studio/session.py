@@ -10,7 +10,8 @@ is always something ``helirobust design`` reads: every edit is a dotted design-f
 weight roles a design can combine and :func:`weight_forms` the forms of one weight with their parameters.
 
 **The link.** :func:`link_query` writes the weights (and the synthesis' ``gamma_rel``, the scheme and a
-signal-based design's weighted outputs) as query parameters ``w.<role>.<param>=<value>`` (``w.S.channels.phi.w0=2.5`` for a channel's own value), next to the design it
+signal-based design's weighted outputs) as query parameters ``w.<role>.<param>=<value>``
+(``w.S.channels.phi.w0=2.5`` for a channel's own value), next to the design it
 started from (``config=hover`` or ``design=/path/to/folder``); :func:`apply_query` reads them back onto that
 design. Numbers are written with ``repr``, so a link restores the weights exactly.
 """
@@ -50,9 +51,11 @@ ROLES: dict[str, tuple[str, str]] = {"S": ("sensitivity S", "tracked"), "KS": ("
                                      "T": ("complementary sensitivity T", "tracked")}
 
 #: The weights only the signal-based scheme has (design-file table -> what it weights, keyed by): W_d on the
-#: input disturbances (one per control) and W_p on the weighted outputs (``tracking.performance``).
+#: input disturbances (one per control), W_p on the weighted outputs (``tracking.performance``) and W_t on the
+#: output uncertainty (one per sensed signal: tracked outputs and measurements).
 SIGNAL_ROLES: dict[str, tuple[str, str]] = {"disturbance": ("input disturbance", "controls"),
-                                            "performance": ("weighted outputs", "performance")}
+                                            "performance": ("weighted outputs", "performance"),
+                                            "output": ("output uncertainty", "sensed")}
 
 #: Range the controls accept for each weight parameter (the weights' own checks refuse the rest with the
 #: design's message). A parameter of a form added later gets ``_ANY_RANGE``.
@@ -85,6 +88,7 @@ _DEFAULT_WEIGHTS: dict[str, dict[str, dict[str, Any]]] = {
     # hover-velocity preset's values)
     "disturbance": {"constant": {"gain": 0.02}},
     "performance": {"constant": {"gain": 1.0}},
+    "output": {"constant": {"gain": 0.1}},
 }
 
 
@@ -92,7 +96,7 @@ _DEFAULT_WEIGHTS: dict[str, dict[str, dict[str, Any]]] = {
 #: controls are edited in the page; its disturbance and performance weights are kept as the design has them.
 SIGNAL_BASED = "signal-based"
 #: Design tables only the signal-based scheme has (dropped when the page switches to mixed sensitivity).
-_SIGNAL_BASED_ONLY = ("weights.disturbance", "weights.performance", "tracking.performance")
+_SIGNAL_BASED_ONLY = ("weights.disturbance", "weights.performance", "weights.output", "tracking.performance")
 
 
 @dataclass(frozen=True)
