@@ -409,10 +409,28 @@ def test_compiled_taylor_expm_matches_scipy(rng):
     for scale in (1e-3, 0.3, 3.0, 50.0):
         E = rng.standard_normal((6, 6)) * scale / 6
         F = np.empty((6, 6))
-        work = [np.empty((6, 6)) for _ in range(6)]
-        lsim._expm_taylor(E, F, *work)
+        work = [np.empty((6, 6)) for _ in range(5)]
+        lsim._expm_taylor(E.copy(), F, *work)
         ref = scipy.linalg.expm(E)
         np.testing.assert_allclose(F, ref, rtol=0, atol=2e-14 * np.abs(ref).max() * max(1.0, scale))
+
+
+def test_taylor_expm_scales_non_normal_matrices_by_their_powers(rng):
+    # A stable, strongly non-normal matrix (eigenvalues -0.2 .. -0.7, a coupling of 40 above the diagonal):
+    # ||E||_1 = 40.7 would need 6 squarings, alpha_3 = max(||E^3||^(1/3), ||E^4||^(1/4)) far fewer
+    # (Al-Mohy & Higham 2009); the result against scipy's Pade expm (an independent method).
+    E = np.diag([-0.2, -0.3, -0.5, -0.7]) + np.diag([40.0, 0.5, 0.5], 1)
+    work = [np.empty((4, 4)) for _ in range(5)]
+    F = np.empty((4, 4))
+    s = lsim._expm_taylor(E.copy(), F, *work)
+    norm_based = int(np.ceil(np.log2(np.abs(E).sum(axis=0).max() / lsim._TAYLOR_THETA)))
+    assert s < norm_based - 2
+    ref = scipy.linalg.expm(E)
+    np.testing.assert_allclose(F, ref, rtol=0, atol=1e-15 * np.abs(ref).max())
+    # a norm so large that E^4 would overflow is scaled by its norm first and stays finite
+    big = np.diag([-1.0, -2.0]) * 1e80
+    lsim._expm_taylor(big.copy(), F[:2, :2], *[np.empty((2, 2)) for _ in range(5)])
+    np.testing.assert_allclose(F[:2, :2], 0.0, atol=0)
 
 
 def test_long_grid_lifted_equals_direct(rng):

@@ -168,10 +168,15 @@ _FMAX = float(np.finfo(np.float64).max)
 _OUT_BLOCK = 64  # samples per block of the direct form's output computation
 
 # Taylor polynomial of degree 16 for expm, evaluated by Paterson-Stockmeyer with blocks of 4 (6 products), on
-# X = E / 2^s with ||X||_1 <= 0.8. The truncation error is bounded by sum_{k>=17} 0.8^k / k! < 7e-17 (relative
-# to ||expm(X)|| >= exp(-0.8), below the unit roundoff 1.1e-16); then s squarings. (Moler & Van Loan,
-# "Nineteen dubious ways to compute the exponential of a matrix, twenty-five years later", SIAM Review 45(1),
-# 2003, Sec. 3-4; Paterson & Stockmeyer, SIAM J. Comput. 2(1), 1973.)
+# X = E / 2^s, then s squarings. The scaling is chosen from alpha_3(E) = max(||E^3||^(1/3), ||E^4||^(1/4)) (1-norms
+# of the powers the polynomial needs anyway, computed before scaling: scaling them by 2^(-s k) is exact), not from
+# ||E||: by Al-Mohy & Higham's bound (SIAM J. Matrix Anal. Appl. 31(3), 2009, Thm. 4.2(a) with p = 3, valid for a
+# tail starting at degree 17 >= p (p - 1)) the truncation error is at most sum_{k>=17} theta^k / k! < 7e-17 when
+# alpha_3(X) <= theta = 0.8, below the unit roundoff 1.1e-16. For the non-normal closed loops simulated here
+# alpha_3 is several times smaller than the norm (hover loop at 10 ms: ||E||_1 = 4.3, alpha_3 = 1.5), which saves
+# squarings: each one is a product and also doubles the rounding error carried from the polynomial. (Moler & Van
+# Loan, "Nineteen dubious ways to compute the exponential of a matrix, twenty-five years later", SIAM Review
+# 45(1), 2003, Sec. 3-4; Paterson & Stockmeyer, SIAM J. Comput. 2(1), 1973.)
 _TAYLOR_THETA = 0.8
 _TAYLOR_COEF = np.array([1.0 / math.factorial(k) for k in range(17)])
 
@@ -192,59 +197,113 @@ def _mm_rows(A, B, out):
         _mm(A[r0:r1], B, out[r0:r1])
 
 
+@nb.njit(cache=True, nogil=True, fastmath=_FASTMATH)
+def _mm_small(A, B, out):
+    """out = A @ B by compiled loops (row of out += A[i, q] * row q of B, vectorized over the columns): for the
+    products of a few rows of 10-40 columns, where a BLAS call costs more than its arithmetic."""
+    r = A.shape[0]
+    k = A.shape[1]
+    c = B.shape[1]
+    for i in range(r):
+        for j in range(c):
+            out[i, j] = 0.0
+        for q in range(k):
+            a = A[i, q]
+            for j in range(c):
+                out[i, j] += a * B[q, j]
+
+
+@nb.njit(cache=True, nogil=True, fastmath=_FASTMATH)
+def _mm_bt(A, B, out):
+    """out = A @ B.T by compiled loops (dot products of rows of A and rows of B)."""
+    r = A.shape[0]
+    k = A.shape[1]
+    c = B.shape[0]
+    for i in range(r):
+        for j in range(c):
+            acc = 0.0
+            for q in range(k):
+                acc += A[i, q] * B[j, q]
+            out[i, j] = acc
+
+
 @nb.njit(cache=True, nogil=True)
-def _expm_taylor(E, F, X, X2, X3, X4, T, W):
-    """F = expm(E) by scaling and squaring of a degree-16 Taylor polynomial (see _TAYLOR_THETA)."""
-    k = E.shape[0]
-    c = _TAYLOR_COEF
+def _norm1(M):
+    """The 1-norm (largest absolute column sum) of a square matrix."""
+    k = M.shape[0]
     nrm = 0.0
     for j in range(k):
         col = 0.0
         for i in range(k):
-            col += abs(E[i, j])
+            col += abs(M[i, j])
         if col > nrm:
             nrm = col
-    s = 0
-    if nrm > _TAYLOR_THETA:
-        s = int(math.ceil(math.log2(nrm / _TAYLOR_THETA)))
-    scale = 0.5 ** s
-    for i in range(k):
-        for j in range(k):
-            X[i, j] = E[i, j] * scale
-    _mm(X, X, X2)
-    _mm(X2, X, X3)
-    _mm(X2, X2, X4)
-    # T = B3 + c16 X4, with B_q = c[4q] I + c[4q+1] X + c[4q+2] X2 + c[4q+3] X3
-    for q in (3, 2, 1, 0):
-        if q == 3:
-            for i in range(k):
-                for j in range(k):
-                    T[i, j] = c[16] * X4[i, j]
-        else:
-            _mm(X4, T, W)
-            for i in range(k):
-                for j in range(k):
-                    T[i, j] = W[i, j]
-        for i in range(k):
-            for j in range(k):
-                T[i, j] += c[4 * q + 1] * X[i, j] + c[4 * q + 2] * X2[i, j] + c[4 * q + 3] * X3[i, j]
-            T[i, i] += c[4 * q]
-    for _ in range(s):
-        _mm(T, T, W)
-        for i in range(k):
-            for j in range(k):
-                T[i, j] = W[i, j]
-    for i in range(k):
-        for j in range(k):
-            F[i, j] = T[i, j]
+    return nrm
 
 
 @nb.njit(cache=True, nogil=True)
-def _discretize_one(A, B, dt, foh, Phi, Gn, Gx):
+def _expm_taylor(E, F, X2, X3, X4, T, W):
+    """F = expm(E) by scaling and squaring of a degree-16 Taylor polynomial (see _TAYLOR_THETA); E is overwritten
+    by the scaled matrix X = E / 2^s. Returns the number of squarings s."""
+    k = E.shape[0]
+    c = _TAYLOR_COEF
+    s0 = 0
+    nrm = _norm1(E)
+    if nrm > 2.0 ** 64:  # E^4 could overflow: scale by the norm first (alpha_3 <= ||E|| always)
+        s0 = int(math.ceil(math.log2(nrm / _TAYLOR_THETA)))
+        f = 0.5 ** s0
+        for i in range(k):
+            for j in range(k):
+                E[i, j] *= f
+    _mm(E, E, X2)
+    _mm(X2, E, X3)
+    _mm(X2, X2, X4)
+    alpha = max(_norm1(X3) ** (1.0 / 3.0), _norm1(X4) ** 0.25)
+    s1 = 0
+    if alpha > _TAYLOR_THETA:
+        s1 = int(math.ceil(math.log2(alpha / _TAYLOR_THETA)))
+    s = s0 + s1
+    if s1 > 0:
+        f = 0.5 ** s1
+        f2 = f * f
+        f3 = f2 * f
+        f4 = f2 * f2
+        for i in range(k):
+            for j in range(k):
+                E[i, j] *= f
+                X2[i, j] *= f2
+                X3[i, j] *= f3
+                X4[i, j] *= f4
+    # T = B3 + c16 X4, with B_q = c[4q] I + c[4q+1] X + c[4q+2] X2 + c[4q+3] X3
+    for i in range(k):
+        for j in range(k):
+            T[i, j] = c[16] * X4[i, j]
+    for q in (3, 2, 1, 0):
+        if q < 3:
+            _mm(X4, T, W)
+            T, W = W, T
+        for i in range(k):
+            for j in range(k):
+                T[i, j] += c[4 * q + 1] * E[i, j] + c[4 * q + 2] * X2[i, j] + c[4 * q + 3] * X3[i, j]
+            T[i, i] += c[4 * q]
+    for _ in range(s):
+        _mm(T, T, W)
+        T, W = W, T
+    for i in range(k):
+        for j in range(k):
+            F[i, j] = T[i, j]
+    return s
+
+
+@nb.njit(cache=True, nogil=True)
+def _discretize_one(A, B, dt, foh, Phi, Gn, Gx, E, F, X2, X3, X4, T, W):
+    """Phi, Gn, Gx of one model (see the module notes); E .. W are (kd, kd) work arrays, kd = n + m (+ m for
+    FOH)."""
     n = A.shape[0]
     m = B.shape[1]
-    kd = n + 2 * m if foh else n + m
-    E = np.zeros((kd, kd))
+    for i in range(E.shape[0]):
+        for j in range(E.shape[1]):
+            E[i, j] = 0.0
     for i in range(n):
         for j in range(n):
             E[i, j] = A[i, j] * dt
@@ -253,9 +312,7 @@ def _discretize_one(A, B, dt, foh, Phi, Gn, Gx):
     if foh:
         for j in range(m):
             E[n + j, n + m + j] = 1.0
-    F = np.empty((kd, kd))
-    _expm_taylor(E, F, np.empty((kd, kd)), np.empty((kd, kd)), np.empty((kd, kd)), np.empty((kd, kd)),
-                 np.empty((kd, kd)), np.empty((kd, kd)))
+    _expm_taylor(E, F, X2, X3, X4, T, W)
     for i in range(n):
         for j in range(n):
             Phi[i, j] = F[i, j]
@@ -271,8 +328,13 @@ def _discretize_one(A, B, dt, foh, Phi, Gn, Gx):
 @nb.njit(cache=True, nogil=True)
 def _discretize_range(A, B, dt, foh, Phi, Gn, Gx, lo, hi):
     """Discretize samples lo..hi-1 (releases the GIL: threads may run disjoint ranges at once)."""
+    n = A.shape[1]
+    m = B.shape[2]
+    kd = n + 2 * m if foh else n + m
+    work = np.empty((7, kd, kd))  # allocated once for the range
     for s in range(lo, hi):
-        _discretize_one(A[s], B[s], dt, foh, Phi[s], Gn[s], Gx[s])
+        _discretize_one(A[s], B[s], dt, foh, Phi[s], Gn[s], Gx[s], work[0], work[1], work[2], work[3], work[4],
+                        work[5], work[6])
 
 
 @nb.njit(cache=True, nogil=True, fastmath=_FASTMATH)
@@ -342,11 +404,18 @@ def _state_check(x, bound):
 
 
 @nb.njit(cache=True, nogil=True)
-def _sim_direct(P, Gn, Gx, C, D, UT, x_start, k_start, xidx, bound, foh, Y, X):
+def _direct_ws_size(n, m):
+    """Length of the float64 workspace of :func:`_sim_direct`."""
+    return n * _OUT_BLOCK + 3 * _OUT_BLOCK + 2 * m + 2 * n
+
+
+@nb.njit(cache=True, nogil=True)
+def _sim_direct(P, Gn, Gx, C, D, UT, x_start, k_start, xidx, bound, foh, Y, X, ws):
     """Step-by-step recursion from sample k_start (state x_start) to the end of the grid.
 
     Writes Y[k] (and X[k] for the kept states) for k >= k_start up to the stop sample; returns
-    (status code, index of the last valid sample, state norm at the stop).
+    (status code, index of the last valid sample, state norm at the stop). ws: a workspace of
+    :func:`_direct_ws_size` values (allocated once per range of samples).
     """
     n = P.shape[0]
     m = Gn.shape[1]
@@ -354,14 +423,18 @@ def _sim_direct(P, Gn, Gx, C, D, UT, x_start, k_start, xidx, bound, foh, Y, X):
     nt = Y.shape[0]
     nxk = xidx.shape[0]
     K = _OUT_BLOCK
-    buf = np.empty((n, K))
-    ybuf = np.empty(K)
-    amax = np.empty(K)
-    tot = np.empty(K)
-    uk = np.empty(m)
-    uk1 = np.empty(m)
-    x = x_start.copy()
-    xn = np.empty(n)
+    buf = ws[:n * K].reshape((n, K))
+    o = n * K
+    ybuf = ws[o:o + K]
+    amax = ws[o + K:o + 2 * K]
+    tot = ws[o + 2 * K:o + 3 * K]
+    o += 3 * K
+    uk = ws[o:o + m]
+    uk1 = ws[o + m:o + 2 * m]
+    o += 2 * m
+    x = ws[o:o + n]
+    xn = ws[o + n:o + 2 * n]
+    x[:] = x_start
     status = _COMPLETED
     stop = nt - 1
     snorm = 0.0
@@ -429,53 +502,186 @@ def _sim_direct(P, Gn, Gx, C, D, UT, x_start, k_start, xidx, bound, foh, Y, X):
     return status, stop, snorm
 
 
+@nb.njit(cache=True, nogil=True, fastmath=_FASTMATH)
+def _matvec_add(M, x, w, out):
+    """out = M x + w: rows four at a time, each a vectorized dot product."""
+    n = M.shape[0]
+    k = M.shape[1]
+    i = 0
+    while i + 4 <= n:
+        a0 = w[i]
+        a1 = w[i + 1]
+        a2 = w[i + 2]
+        a3 = w[i + 3]
+        for j in range(k):
+            xj = x[j]
+            a0 += M[i, j] * xj
+            a1 += M[i + 1, j] * xj
+            a2 += M[i + 2, j] * xj
+            a3 += M[i + 3, j] * xj
+        out[i] = a0
+        out[i + 1] = a1
+        out[i + 2] = a2
+        out[i + 3] = a3
+        i += 4
+    while i < n:
+        a0 = w[i]
+        for j in range(k):
+            a0 += M[i, j] * x[j]
+        out[i] = a0
+        i += 1
+
+
+@nb.njit(cache=True, nogil=True, fastmath=_FASTMATH)
+def _block_outputs(Xb, MO, Yu, rep, Yv):
+    """Yv[b] = Xb[b] @ MO + Yu[rep[b]] for the blocks b of Yv (compiled loops, vectorized over the columns)."""
+    k = MO.shape[0]
+    c = MO.shape[1]
+    for b in range(Yv.shape[0]):
+        rb = rep[b]
+        for j in range(c):
+            Yv[b, j] = Yu[rb, j]
+        for q in range(k):
+            a = Xb[b, q]
+            for j in range(c):
+                Yv[b, j] += a * MO[q, j]
+
+
 @nb.njit(cache=True, nogil=True)
-def _sim_lifted(P, Gn, Gx, C, D, UT, x0, L, bound, foh, Y, x_fallback):
+def _lifted_inputs(UT, L, Ud, rep):
+    """The block input rows u_b = [u[bL], ..., u[bL+L]] of the input history UT (m, nt), zero beyond the grid.
+
+    Blocks whose input samples repeat the previous block's (a step, a zero or any constant input) share its
+    row: the distinct rows go to Ud[0..nd-1] and rep[b] is the row of block b. Returns nd. The rows depend on
+    the input alone, so an input shared by a batch is split once for all its models.
+    """
+    m = UT.shape[0]
+    nt = UT.shape[1]
+    mu = (L + 1) * m
+    nd = 0
+    for b in range(rep.shape[0]):
+        for jj in range(L + 1):
+            k = b * L + jj
+            for l in range(m):
+                Ud[nd, jj * m + l] = UT[l, k] if k < nt else 0.0
+        same = nd > 0
+        if same:
+            for j in range(mu):
+                if Ud[nd, j] != Ud[nd - 1, j]:
+                    same = False
+                    break
+        if same:
+            rep[b] = nd - 1
+        else:
+            rep[b] = nd
+            nd += 1
+    return nd
+
+
+@nb.njit(cache=True, nogil=True)
+def _log2(L):
+    """log2 of a power of two."""
+    nl = 0
+    while (1 << nl) < L:
+        nl += 1
+    return nl
+
+
+@nb.njit(cache=True, nogil=True)
+def _lifted_ws_size(n, m, ny, L, nbnd):
+    """Length of the float64 workspace of :func:`_sim_lifted` (blocks of L steps, nbnd block starts): the powers
+    P^(2^j), C P^q, (P^q Gamma)^T, the Markov parameters, the output and input matrices, the input parts of the
+    block starts, the block start states and the input part of the outputs."""
+    mu = (L + 1) * m
+    return ((_log2(L) + 1) * n * n + L * ny * n + 2 * L * m * n + 2 * L * ny * m + n * L * ny + mu * L * ny
+            + mu * n + 2 * nbnd * n + nbnd * L * ny)
+
+
+@nb.njit(cache=True, nogil=True)
+def _sim_lifted(P, Gn, Gx, C, D, Ud, rep, x0, L, bound, foh, Y, x_fallback, ws):
     """Lifted recursion with blocks of L steps (L a power of two); outputs only.
 
-    With u_b = [u[bL], ..., u[bL+L]] (L+1 input samples, zero beyond the grid):
+    With u_b = [u[bL], ..., u[bL+L]] (L+1 input samples, zero beyond the grid; its distinct rows Ud and the row
+    rep[b] of each block from :func:`_lifted_inputs`):
     x[(b+1)L] = P^L x[bL] + R u_b and, for 0 <= i < L,
     y[bL+i] = C P^i x[bL] + sum_{j<i} C P^(i-1-j) (Gn u[bL+j] + Gx u[bL+j+1]) + D u[bL+i].
     The outputs of all blocks come from one matrix product [x[bL], u_b] @ M per sample, M stacking the
-    observability rows C P^i and the block-Toeplitz matrix of Markov parameters. The block start states are
-    checked against the bound. Returns the sample from which the direct recursion must continue, with the state
-    there in x_fallback: the start of the last block (so that the last samples are checked one by one too), or
-    of the block at whose end a check failed (re-run step by step to find the first offending sample).
+    observability rows C P^i and the block-Toeplitz matrix of Markov parameters, written straight into Y. The
+    powers P^(2^j) are formed once and give P^L, the rows C P^i and the columns P^i Gamma by doubling (log2 L
+    products each). The block start states are checked against the bound. Returns the sample from which the
+    direct recursion must continue, with the state there in x_fallback: the start of the last block (so that
+    the last samples are checked one by one too), or of the block at whose end a check failed (re-run step by
+    step to find the first offending sample). ws: a workspace of :func:`_lifted_ws_size` values (allocated
+    once per range of samples).
     """
     n = P.shape[0]
     m = Gn.shape[1]
     ny = C.shape[0]
-    nt = Y.shape[0]
     mu = (L + 1) * m
-    # O[q] = C P^q (rows q*ny .. q*ny+ny-1 of Of), Z[q] = P^q Gn, ZX[q] = P^q Gx
-    Of = np.empty((L * ny, n))
-    Z = np.empty((L, n, m))
-    ZX = np.empty((L, n, m))
+    nl = _log2(L)
+    nbnd = rep.shape[0]
+    nd = Ud.shape[0]
+    # the work arrays, carved from ws in the order of _lifted_ws_size
+    o = 0
+    Pw = ws[o:o + (nl + 1) * n * n].reshape((nl + 1, n, n))
+    o += (nl + 1) * n * n
+    Of = ws[o:o + L * ny * n].reshape((L * ny, n))
+    o += L * ny * n
+    ZT = ws[o:o + L * m * n].reshape((L * m, n))
+    o += L * m * n
+    ZXT = ws[o:o + L * m * n].reshape((L * m, n))
+    o += L * m * n
+    H = ws[o:o + L * ny * m].reshape((L * ny, m))
+    o += L * ny * m
+    HX = ws[o:o + L * ny * m].reshape((L * ny, m))
+    o += L * ny * m
+    MO = ws[o:o + n * L * ny].reshape((n, L * ny))
+    o += n * L * ny
+    MU = ws[o:o + mu * L * ny].reshape((mu, L * ny))
+    o += mu * L * ny
+    RT = ws[o:o + mu * n].reshape((mu, n))
+    o += mu * n
+    Wd = ws[o:o + nd * n].reshape((nd, n))
+    o += nbnd * n
+    Xb = ws[o:o + nbnd * n].reshape((nbnd, n))
+    o += nbnd * n
+    Yu = ws[o:o + nbnd * L * ny].reshape((nbnd, L * ny))
+    # Pw[j] = P^(2^j); Pw[nl] = P^L
+    Pw[0] = P
+    for j in range(1, nl + 1):
+        _mm(Pw[j - 1], Pw[j - 1], Pw[j])
+    # Of rows q*ny .. q*ny+ny-1: C P^q; ZT rows q*m .. q*m+m-1: (P^q Gn)^T (and ZXT: (P^q Gx)^T), by doubling:
+    # the rows of q < h times P^h are those of q + h
     for i in range(ny):
         for j in range(n):
             Of[i, j] = C[i, j]
     for i in range(n):
         for j in range(m):
-            Z[0, i, j] = Gn[i, j]
-            ZX[0, i, j] = Gx[i, j]
-    for q in range(1, L):
-        _mm(Of[(q - 1) * ny:q * ny], P, Of[q * ny:(q + 1) * ny])
-        _mm(P, Z[q - 1], Z[q])
+            ZT[j, i] = Gn[i, j]
+            ZXT[j, i] = Gx[i, j]
+    h = 1
+    j = 0
+    while h < L:
+        _mm_small(Of[:h * ny], Pw[j], Of[h * ny:2 * h * ny])
+        _mm_bt(ZT[:h * m], Pw[j], ZT[h * m:2 * h * m])
         if foh:
-            _mm(P, ZX[q - 1], ZX[q])
-    H = np.empty((L * ny, m))  # row q*ny+i: C P^q Gn
-    HX = np.zeros((L * ny, m))
+            _mm_bt(ZXT[:h * m], Pw[j], ZXT[h * m:2 * h * m])
+        h *= 2
+        j += 1
+    # H row q*ny+i: C P^q Gn (HX: C P^q Gx)
     _mm(Of, Gn, H)
     if foh:
         _mm(Of, Gx, HX)
+    else:
+        HX[:] = 0.0
     # y row-block of block b = x[bL] @ MO + u_b @ MU
-    MO = np.empty((n, L * ny))
-    MU = np.zeros((mu, L * ny))
+    for i in range(L * ny):
+        for j in range(n):
+            MO[j, i] = Of[i, j]
+    MU[:] = 0.0
     for kk in range(L):
         for i in range(ny):
             col = kk * ny + i
-            for j in range(n):
-                MO[j, col] = Of[kk * ny + i, j]
             for l in range(m):
                 MU[kk * m + l, col] += D[i, l]
             for jj in range(kk):
@@ -485,83 +691,33 @@ def _sim_lifted(P, Gn, Gx, C, D, UT, x0, L, bound, foh, Y, x_fallback):
                     if foh:
                         MU[(jj + 1) * m + l, col] += HX[hq * ny + i, l]
     # RT (mu, n): x[(b+1)L] = P^L x[bL] + (u_b @ RT)
-    RT = np.zeros((mu, n))
+    RT[:] = 0.0
     for jj in range(L):
         zq = L - 1 - jj
         for l in range(m):
             for i in range(n):
-                RT[jj * m + l, i] += Z[zq, i, l]
+                RT[jj * m + l, i] += ZT[zq * m + l, i]
                 if foh:
-                    RT[(jj + 1) * m + l, i] += ZX[zq, i, l]
-    PL = P.copy()
-    Wsq = np.empty((n, n))
-    q = 1
-    while q < L:
-        _mm(PL, PL, Wsq)
-        for i in range(n):
-            for j in range(n):
-                PL[i, j] = Wsq[i, j]
-        q *= 2
-    # one row per block start: the state Xb[b] = x[bL] and the inputs Ub[b] = u_b
-    nbnd = (nt + L - 1) // L
-    Ub = np.zeros((nbnd, mu))
-    for b in range(nbnd):
-        for jj in range(L + 1):
-            k = b * L + jj
-            if k < nt:
-                for l in range(m):
-                    Ub[b, jj * m + l] = UT[l, k]
-    # Blocks whose input samples repeat the previous block's (a step, a zero or any constant input) share
-    # its input contributions: the products below run over the distinct rows only. rep[b] is the distinct row
-    # of block b.
-    rep = np.empty(nbnd, dtype=np.int64)
-    nd = 0
-    for b in range(nbnd):
-        same = b > 0
-        if same:
-            for j in range(mu):
-                if Ub[b, j] != Ub[b - 1, j]:
-                    same = False
-                    break
-        if same:
-            rep[b] = rep[b - 1]
-        else:
-            rep[b] = nd
-            nd += 1
-    Ud = np.empty((nd, mu))
-    for b in range(nbnd):
-        for j in range(mu):
-            Ud[rep[b], j] = Ub[b, j]
-    Wd = np.empty((nd, n))  # input part of the next block start, per distinct input row
-    _mm_rows(Ud, RT, Wd)
-    Xb = np.empty((nbnd, n))
+                    RT[(jj + 1) * m + l, i] += ZXT[zq * m + l, i]
+    PL = Pw[nl]
+    _mm_rows(Ud, RT, Wd)  # input part of the next block start, per distinct input row
     for i in range(n):
         Xb[0, i] = x0[i]
     bad = -1
     for b in range(nbnd - 1):
-        rb = rep[b]
-        for i in range(n):
-            acc = Wd[rb, i]
-            for j in range(n):
-                acc += PL[i, j] * Xb[b, j]
-            Xb[b + 1, i] = acc
+        _matvec_add(PL, Xb[b], Wd[rep[b]], Xb[b + 1])
         code, nrm = _state_check(Xb[b + 1], bound)
         if code != _COMPLETED:
             bad = b
             break
-    # blocks before the last block start (or before the failing one) are complete: their outputs in BLAS
+    # blocks before the last block start (or before the failing one) are complete: their outputs in BLAS, the
+    # product written into Y's rows of those blocks (nfull L samples of ny outputs are nfull rows of L ny)
     nfull = nbnd - 1 if bad < 0 else bad
     if nfull > 0:
-        Yb = np.empty((nfull, L * ny))
-        _mm_rows(Xb[:nfull], MO, Yb)
+        Yv = Y[:nfull * L].reshape((nfull, L * ny))
         nu_rows = rep[nfull - 1] + 1
-        Yu = np.empty((nu_rows, L * ny))
-        _mm_rows(Ud[:nu_rows], MU, Yu)
-        for b in range(nfull):
-            rb = rep[b]
-            for kk in range(L):
-                for i in range(ny):
-                    Y[b * L + kk, i] = Yb[b, kk * ny + i] + Yu[rb, kk * ny + i]
+        _mm_small(Ud[:nu_rows], MU, Yu[:nu_rows])
+        _block_outputs(Xb, MO, Yu, rep, Yv)
     # the caller runs the rest (the last block, or the failing one onwards) with the direct recursion
     for i in range(n):
         x_fallback[i] = Xb[nfull, i]
@@ -576,16 +732,32 @@ def _sim_range(P, Gn, Gx, C, D, UT, X0, xidx, bound, foh, L, Y, X, status, stop,
     """
     shared_u = UT.shape[0] == 1
     shared_x = X0.shape[0] == 1
+    lifted = L > 1 and xidx.shape[0] == 0
+    n = P.shape[1]
+    nt = Y.shape[1]
+    nbnd = (nt + L - 1) // L
+    Ud = np.empty((nbnd if lifted else 0, (L + 1) * Gn.shape[2]))
+    rep = np.empty(nbnd if lifted else 0, dtype=np.int64)
+    nd = 0
+    if lifted and shared_u:  # one input for the whole batch: its block rows once
+        nd = _lifted_inputs(UT[0], L, Ud, rep)
+    x_direct = np.empty(n)
+    m = Gn.shape[2]
+    ws_lifted = np.empty(_lifted_ws_size(n, m, C.shape[1], L, nbnd) if lifted else 0)
+    ws_direct = np.empty(_direct_ws_size(n, m))
     for s in range(lo, hi):
         us = UT[0] if shared_u else UT[s]
         xs = X0[0] if shared_x else X0[s]
         k_direct = 0
-        x_direct = xs
-        if L > 1 and xidx.shape[0] == 0:
-            x_direct = np.empty(xs.shape[0])
-            k_direct = _sim_lifted(P[s], Gn[s], Gx[s], C[s], D[s], us, xs, L, bound, foh, Y[s], x_direct)
+        if lifted:
+            if not shared_u:
+                nd = _lifted_inputs(us, L, Ud, rep)
+            k_direct = _sim_lifted(P[s], Gn[s], Gx[s], C[s], D[s], Ud[:nd], rep, xs, L, bound, foh, Y[s], x_direct,
+                                   ws_lifted)
+        else:
+            x_direct[:] = xs
         st, sp, sn = _sim_direct(P[s], Gn[s], Gx[s], C[s], D[s], us, x_direct, k_direct, xidx, bound, foh, Y[s],
-                                 X[s])
+                                 X[s], ws_direct)
         status[s] = st
         stop[s] = sp
         snorm[s] = sn
@@ -1183,10 +1355,9 @@ def batch_memory_bytes(n_samples: int, nt: int, nstates: int, ninputs: int, nout
     convert = c * nt * (ny + kept_states) if itemsize != 8 else 0
     L = max(_LIFT_BLOCKS)
     nbnd = -(-nt // L)
-    per_thread = (8 * k * k  # matrix exponential
-                  + n * (_OUT_BLOCK + 4) + 3 * _OUT_BLOCK  # direct recursion buffers
-                  + L * ny * n + 2 * L * n * m + 2 * L * ny * m + n * L * ny + (L + 1) * m * (L * ny + n)
-                  + 2 * n * n + nbnd * ((L + 1) * m + 2 * n) + 2 * nt * ny)  # lifted recursion
+    per_thread = (7 * k * k  # matrix exponential
+                  + _direct_ws_size(n, m) + n  # direct recursion
+                  + _lifted_ws_size(n, m, ny, L, nbnd) + nbnd * ((L + 1) * m + 1))  # lifted recursion, its inputs
     workspace = 8 * (mats + inputs + convert + _n_threads(threads) * per_thread)
     outputs = n_samples * nt * (ny + kept_states) * itemsize
     return {"outputs": int(outputs), "workspace": int(workspace), "total": int(outputs + workspace)}
