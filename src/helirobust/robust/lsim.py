@@ -17,7 +17,10 @@ One system (:func:`simulate`) or a batch of many systems of the same size (:func
      ``StateSpace`` in the shifted coordinates ``xi = x - Gamma1 u`` used by MATLAB's ``c2d(..., 'foh')`` and
      ``scipy.signal.cont2discrete``).
 
-   A discrete-time model is simulated as it is, on a grid whose step equals its sample time.
+   The batch path evaluates the exponential by scaling and squaring of a degree-16 Taylor polynomial, with the
+   number of squarings set by the norms of the matrix's third and fourth powers rather than by its norm
+   (Al-Mohy & Higham, SIAM J. Matrix Anal. Appl. 31(3), 2009), which for non-normal closed loops saves
+   squarings. A discrete-time model is simulated as it is, on a grid whose step equals its sample time.
 
 2. **Recursion without a Python loop per step.** The recursion runs in numba-compiled code. A batch is cut into
    chunks of ``chunk_size`` samples (bounded memory); inside a chunk, ranges of samples run in parallel threads
@@ -30,7 +33,9 @@ One system (:func:`simulate`) or a batch of many systems of the same size (:func
      Markov parameters ``C Phi^i Gamma`` (the lifting technique of Bamieh & Pearson, IEEE TAC 37(4), 1992,
      used here only as an exact rearrangement of the same recursion). It needs about ``n^2 / L`` instead of
      ``n^2`` multiply-adds per step for the state, which is what dominates for closed loops of 10-30 states,
-     and the outputs of all blocks of a sample come from one matrix product (BLAS).
+     and the outputs of all blocks of a sample come from one matrix product. Its set-up per model is
+     ``log2 L`` squarings (``P^2, P^4, ..., P^L``) from which the rows ``C Phi^i`` and the columns
+     ``Phi^i Gamma`` follow by doubling; the block rows of an input shared by the whole batch are formed once.
 
 3. **Explicit termination.** A run that diverges or becomes non-finite stops with an :class:`ExitStatus`
    and a reason, and returns the histories up to that point; it never raises for that. The state is checked
