@@ -1,20 +1,25 @@
-"""What the CLI command modules share: the usage error, JSON on stdout, flag parsers, numbers for a terminal."""
+"""What the CLI command modules share: the usage error, JSON on stdout, flag parsers, the design and output
+folder arguments, numbers for a terminal."""
 
 from __future__ import annotations
 
+import errno
 import math
+import os
 import re
 import sys
+import tempfile
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Callable
 
-from ..errors import HelirobustError
+from ..errors import HelirobustError, InputError
 from ..fileio import dumps_json
 
 __all__ = ["CliUsageError", "Range", "SPEED", "CLIMB", "DIRECTION", "MASS", "SEED", "MASS_RANGE", "DIRECTION_NAMES",
            "add_numeric", "emit_json", "fmt", "parse_float", "parse_float_list",
            "parse_seed", "numeric_flags", "parse_figure_width", "add_figure_width",
-           "FIGURE_WIDTH", "stage_printer"]
+           "FIGURE_WIDTH", "stage_printer", "add_design_folder", "design_folder", "output_folder"]
 
 
 class CliUsageError(HelirobustError):
@@ -226,3 +231,59 @@ class stage_printer:
         if self._timer is not None:
             self._timer.cancel()
             self._timer = None
+
+
+def add_design_folder(parser, *, required: bool = True) -> None:
+    """The ``--design DIR`` argument of the commands that read a design folder (:func:`design_folder` checks it)."""
+    parser.add_argument("--design", required=required, metavar="DIR",
+                        help="design folder (written by 'helirobust design')")
+
+
+def design_folder(text: str, flag: str = "--design") -> Path:
+    """The design folder ``text`` as a path; :class:`InputError` naming ``flag`` when there is no such folder."""
+    path = Path(text)
+    if not path.is_dir():
+        what = "is not a folder" if path.exists() else "no such design folder"
+        raise InputError(flag, f"{what}: {text} (write one with 'helirobust design --config FILE --out DIR')")
+    return path
+
+
+def output_folder(text: str, flag: str = "--out") -> Path:
+    """The output folder ``text`` as a path, checked before any work: it is a folder or can be made one.
+
+    The nearest existing folder on the path must take a new entry: a probe folder is made there and removed
+    at once, so a path on a read-only or virtual file system (``/proc``, ``/sys``), in a folder without write
+    permission, or below a file is refused with what is wrong with it, not with the error of the first write
+    after minutes of computation.
+
+    Raises
+    ------
+    InputError
+        Naming ``flag`` and the cause.
+    """
+    path = Path(text)
+    if path.exists() and not path.is_dir():
+        raise InputError(flag, f"{path} exists and is not a folder")
+    base = path.absolute()
+    while not base.exists() and base != base.parent:
+        base = base.parent
+    if not base.is_dir():
+        raise InputError(flag, f"{path} cannot be made: {base} is a file, not a folder")
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".helirobust-probe-", dir=base))
+    except OSError as exc:
+        raise InputError(flag, f"{path} cannot be written: {_write_refusal(base, exc)}") from None
+    return path
+
+
+def _write_refusal(folder: Path, exc: OSError) -> str:
+    """Why ``folder`` takes no new entry, from the error of an attempt to make one."""
+    if exc.errno == errno.EROFS:
+        return f"{folder} is on a read-only file system"
+    if exc.errno in (errno.EACCES, errno.EPERM):
+        return f"no permission to write in {folder}"
+    if exc.errno == errno.ENOENT:   # the folder exists, yet refuses an entry: procfs, sysfs and the like
+        return f"{folder} takes no new files or folders (a virtual file system, as /proc and /sys are)"
+    if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+        return f"no space left in {folder}"
+    return f"{folder} refuses a new entry ({exc.strerror or exc})"

@@ -26,7 +26,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ._common import MASS_RANGE, SEED, add_numeric, emit_json, fmt, parse_float, parse_seed, stage_printer
+from ._common import (MASS_RANGE, SEED, add_design_folder, add_numeric, design_folder, emit_json, fmt, output_folder,
+                      parse_float, parse_seed, stage_printer)
 
 __all__ = ["register"]
 
@@ -39,7 +40,7 @@ def register(subparsers) -> None:
                     "mass, checked by an exact scan and by sampling), robust performance, disk and classical "
                     "margins, controller order reduction, and LQI and cascade-PID baselines. Writes "
                     "DIR/analysis.json and DIR/figures/.")
-    p.add_argument("--design", required=True, metavar="DIR", help="design folder written by helirobust design")
+    add_design_folder(p)
     p.add_argument("--out", required=True, metavar="DIR", help="folder to write analysis.json and figures/ into")
     p.add_argument("--json", action="store_true", help="print analysis.json as one JSON object")
     p.add_argument("--quick", action="store_true", help="coarser grids and three reduction orders (seconds)")
@@ -67,9 +68,8 @@ def _cmd_analyze(args) -> int:
     from ..heli.robustness import AnalysisOptions, analyze_design
     from ..heli.design import load_design
 
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise InputError("--out", f"{out} exists and is not a folder")
+    out = output_folder(args.out)
+    design_folder(args.design)
     seed = parse_seed(args.seed)
     overrides = {}
     if args.mass_range is not None:

@@ -13,7 +13,7 @@ the design model and on the design model re-linearized at each mass. The flights
 
 from __future__ import annotations
 
-from ._common import Range, add_numeric, emit_json, fmt
+from ._common import Range, add_design_folder, add_numeric, design_folder, emit_json, fmt
 
 __all__ = ["register"]
 
@@ -21,7 +21,7 @@ __all__ = ["register"]
 def register(subparsers) -> None:
     p = subparsers.add_parser("criteria", help="measure a design's flight criteria on the nonlinear helicopter",
                               description=__doc__.splitlines()[0])
-    p.add_argument("--design", required=True, metavar="DIR", help="design folder (written by 'helirobust design')")
+    add_design_folder(p)
     p.add_argument("--scenario", required=True, metavar="NAME|FILE", help="tracking scenario preset or file")
     add_numeric(p, "--masses", Range(0.1, 10.0, many=True, why="fractions of the airframe's mass"),
                 default="1,0.8,1.2", metavar="F1,F2,...",
@@ -38,18 +38,14 @@ def register(subparsers) -> None:
 
 
 def _cmd_criteria(args) -> int:
-    from pathlib import Path
-
-    from ..errors import InputError
     from ..heli.design import load_design
     from ..heli.flight.criteria import flight_criteria
     from ..heli.scenarios import load_scenario
 
     masses = list(args.masses)
-    if not Path(args.design).is_dir():
-        raise InputError("--design", f"no such design folder: {args.design}")
-    report = flight_criteria(load_design(args.design), load_scenario(args.scenario), mass_fractions=masses,
-                             multiloop=not args.no_multiloop, sensor_delay_s=args.sensor_delay)
+    report = flight_criteria(load_design(design_folder(args.design)), load_scenario(args.scenario),
+                             mass_fractions=masses, multiloop=not args.no_multiloop,
+                             sensor_delay_s=args.sensor_delay)
     s = report.summary()
     if args.json:
         emit_json(s)

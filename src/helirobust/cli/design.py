@@ -41,7 +41,7 @@ import json
 
 import sys
 
-from ._common import emit_json, fmt
+from ._common import emit_json, fmt, output_folder
 
 __all__ = ["register"]
 
@@ -83,14 +83,10 @@ def _cmd_designs(args) -> int:
 
 
 def _cmd_design(args) -> int:
-    from pathlib import Path
 
-    from ..errors import InputError
     from ..heli.design import load_design_config, run_design, write_design
 
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise InputError("--out", f"{out} exists and is not a folder")
+    out = output_folder(args.out)
     config = load_design_config(args.config)
     if config.raw.get("schedule") is not None:
         return _cmd_schedule(config, out, args.json)

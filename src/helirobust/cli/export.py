@@ -16,7 +16,8 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
-from ._common import CliUsageError, Range, add_numeric, parse_float
+from ._common import (CliUsageError, Range, add_design_folder, add_numeric, design_folder, output_folder,
+                      parse_float)
 
 __all__ = ["register", "FORMATS"]
 
@@ -26,7 +27,7 @@ FORMATS = ("json", "mat", "octave", "c", "python")
 def register(subparsers) -> None:
     p = subparsers.add_parser("export", help="export a design: JSON, MAT, Octave loader, C99 or Python code",
                               description=__doc__.splitlines()[0])
-    p.add_argument("--design", required=True, metavar="DIR", help="design folder (written by 'helirobust design')")
+    add_design_folder(p)
     p.add_argument("--format", required=True, metavar="FORMAT", help=f"one of {', '.join(FORMATS)}")
     p.add_argument("--out", required=True, metavar="OUT", help="output folder (created; its files are replaced)")
     p.add_argument("--precision", default="double", metavar="double|float",
@@ -58,8 +59,7 @@ def _files(args) -> dict[str, str | bytes]:
     rate = None if args.rate is None else parse_float("--rate", args.rate)
     if rate is not None and rate <= 0:
         raise CliUsageError(f"--rate: must be a positive rate in Hz, got {args.rate!r}")
-    if not Path(args.design).is_dir():
-        raise InputError("--design", f"no such design folder: {args.design}")
+    design_folder(args.design)
     schedule = is_schedule_folder(args.design)
     if args.format in ("json", "mat", "octave"):
         body = schedule_export_data(load_schedule(args.design)) if schedule else load_design(args.design).export_data()
@@ -85,10 +85,8 @@ def _cmd_export(args) -> int:
     from ..errors import InputError
     from ..fileio import atomic_write_bytes, new_sibling_folder, swap_in_folder
 
-    out = Path(args.out)
     files = _files(args)
-    if out.exists() and not out.is_dir():
-        raise InputError("--out", f"{out} exists and is not a folder")
+    out = output_folder(args.out)
     try:
         tmp = new_sibling_folder(out)
     except OSError as exc:

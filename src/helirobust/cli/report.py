@@ -14,7 +14,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ._common import SEED, add_figure_width, add_numeric, parse_figure_width, parse_seed
+from ._common import (SEED, add_design_folder, add_figure_width, add_numeric, design_folder, output_folder,
+                      parse_figure_width, parse_seed)
 
 __all__ = ["register"]
 
@@ -26,7 +27,7 @@ def register(subparsers) -> None:
         description="The report of a design folder written by helirobust design: the conditions of its weights, "
                     "its closed-loop poles, unit steps and its realistic flight on the nonlinear helicopter, each "
                     "claim judged on the linear model and on the nonlinear helicopter. Writes OUT/report.html.")
-    p.add_argument("--design", required=True, metavar="DIR", help="design folder written by helirobust design")
+    add_design_folder(p)
     p.add_argument("--out", default=None, metavar="DIR",
                    help="folder for report.html and figures/ (default DIR/report)")
     add_numeric(p, "--seed", SEED, default="0", metavar="N", help="seed of the sensor noise of the flight (default 0)")
@@ -41,9 +42,7 @@ def _cmd_report(args) -> int:
     from ..errors import InputError
     from ..study.design_report import write_design_report
 
-    out = Path(args.out) if args.out is not None else Path(args.design) / "report"
-    if out.exists() and not out.is_dir():
-        raise InputError("--out", f"{out} exists and is not a folder")
+    out = output_folder(args.out if args.out is not None else str(design_folder(args.design) / "report"))
     if args.analysis is not None and not Path(args.analysis).is_file():
         raise InputError("--analysis", f"no such file: {args.analysis}")
     seed = parse_seed(args.seed)

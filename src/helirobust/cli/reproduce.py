@@ -16,11 +16,10 @@ from __future__ import annotations
 
 import contextlib
 import sys
-from pathlib import Path
 from typing import Callable, Iterator
 
 from ..study.runner import Progress
-from ._common import SEED, add_figure_width, add_numeric, parse_figure_width, parse_seed
+from ._common import SEED, add_figure_width, add_numeric, output_folder, parse_figure_width, parse_seed
 
 __all__ = ["register", "RichProgress"]
 
@@ -82,11 +81,9 @@ class RichProgress(Progress):
 
 
 def _cmd_reproduce(args) -> int:
-    from ..errors import InputError
     from ..study import PipelineOptions, run_pipeline
 
-    if Path(args.out).exists() and not Path(args.out).is_dir():
-        raise InputError("--out", f"{args.out} exists and is not a folder")
+    output_folder(args.out)
     seed = parse_seed(args.seed)
     argv = ["helirobust", "reproduce", "--out", str(args.out)]
     if args.seed != "1":

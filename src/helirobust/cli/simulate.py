@@ -56,7 +56,8 @@ import re
 import sys
 from pathlib import Path
 
-from ._common import MASS_RANGE, SEED, CliUsageError, Range, add_numeric, emit_json, fmt, stage_printer
+from ._common import (MASS_RANGE, SEED, CliUsageError, Range, add_design_folder, add_numeric, design_folder, emit_json,
+                      fmt, output_folder, stage_printer)
 
 __all__ = ["register"]
 
@@ -68,7 +69,7 @@ def register(subparsers) -> None:
         description="Simulate a design's closed loop on a scenario: the linear nominal loop, optionally the mass "
                     "uncertainty family and the nonlinear 6-DOF helicopter; write the histories and the step "
                     "metrics (paper Table 1).")
-    p.add_argument("--design", required=True, metavar="DIR", help="design folder (written by 'helirobust design')")
+    add_design_folder(p)
     p.add_argument("--scenario", required=True, metavar="NAME|FILE",
                    help="scenario preset (hover, hover-small, translation, translation-small) or a scenario TOML file")
     p.add_argument("--nonlinear", action="store_true",
@@ -155,7 +156,6 @@ def _remove_stale(out: Path, written: list[str]) -> None:
 
 
 def _cmd_simulate(args) -> int:
-    from ..errors import InputError
     from ..heli.scenarios import load_scenario
 
     deltas = list(args.deltas) if args.deltas is not None else None
@@ -163,13 +163,8 @@ def _cmd_simulate(args) -> int:
     _check_deltas(deltas, args.delta_limit, mass_range)
     if args.sensor_delay is not None and not args.nonlinear:     # its range is checked in parsing
         raise CliUsageError("--sensor-delay: the delay is flown on the nonlinear helicopter; add --nonlinear")
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise InputError("--out", f"{out} exists and is not a folder")
-    design_dir = Path(args.design)
-    if not design_dir.is_dir():
-        raise InputError("--design", f"no such design folder: {design_dir} (write one with 'helirobust design "
-                                     "--config FILE --out DIR')")
+    out = output_folder(args.out)
+    design_dir = design_folder(args.design)
     scenario = load_scenario(args.scenario)
     _check_budget(scenario, rate, (len(deltas) if deltas else 0) + samples, out)
     from ..heli.schedule import is_schedule_folder

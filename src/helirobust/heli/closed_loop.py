@@ -56,13 +56,13 @@ from ..errors import ConfigError, InputError, UnsupportedError
 from ..robust.discretize import discretize
 from ..robust.lsim import DEFAULT_DIVERGENCE_BOUND, StateSpaceBatch, simulate_batch
 from ..robust.exit_status import ExitStatus
-from ..robust.named_signals import NamedSignals, readonly
+from ..robust.named_signals import NamedSignals, named, readonly
 from ..robust.lft import check_invertible, lft_lower_data
 from ..robust.plant import named_ss
 from ..robust.uncertain import UncertainSystem
 from ..robust.uncertain import interconnect as _interconnect
 from .airframe import Airframe, load_airframe
-from .closed_loop_results import ClosedLoopResult, FamilyResult, StepResponses, _named
+from .closed_loop_results import ClosedLoopResult, FamilyResult, StepResponses
 from .design import AirframePlant, DesignResult, LoadedDesign, load_design
 from .scenarios import Reference, Scenario
 from .trim import TrimPoint
@@ -740,14 +740,15 @@ def _run(loop: LoopModel, scenario_name: str, plants: Sequence[tuple], exo: Sequ
         applied = cmd_full + e.du[:k]
         sat, frac = _saturation(loop, applied)
         out.append(ClosedLoopResult(
-            t=readonly(r.t, copy=True), references=_named(tr, e.ref[:k]),
-            outputs=_named(ys, np.column_stack([Y[y] for y in ys])),
-            states=_named(plant_states, xs), controls=_named(cmd, controls),
-            applied_inputs=_named(ctl, applied),
-            measurements=_named(me, np.column_stack([Y[_YM + x] for x in me])),
-            errors=_named(tr, np.column_stack([Y[_ERR + x] for x in tr]) if tr else np.zeros((k, 0))),
-            output_disturbances=_named(me, e.dy[:k]), noise=_named(me, e.noise[:k]),
-            input_disturbances=_named(ctl, e.du[:k]), saturated=_named(ctl, sat), saturated_fraction=frac,
+            t=readonly(r.t, copy=True), references=named(tr, e.ref[:k], copy=True),
+            outputs=named(ys, np.column_stack([Y[y] for y in ys]), copy=True),
+            states=named(plant_states, xs, copy=True), controls=named(cmd, controls, copy=True),
+            applied_inputs=named(ctl, applied, copy=True),
+            measurements=named(me, np.column_stack([Y[_YM + x] for x in me]), copy=True),
+            errors=named(tr, np.column_stack([Y[_ERR + x] for x in tr]) if tr else np.zeros((k, 0)), copy=True),
+            output_disturbances=named(me, e.dy[:k], copy=True), noise=named(me, e.noise[:k], copy=True),
+            input_disturbances=named(ctl, e.du[:k], copy=True), saturated=named(ctl, sat, copy=True),
+            saturated_fraction=frac,
             status=ExitStatus.DIVERGED if (r.status is ExitStatus.COMPLETED and growth[i]) else r.status,
             reason=growth[i] if (r.status is ExitStatus.COMPLETED and growth[i]) else r.reason,
             kind="linear", scenario=scenario_name, label=labels[i],

@@ -11,17 +11,9 @@ import numpy as np
 
 from ..errors import InputError
 from ..robust.exit_status import ExitStatus
-from ..robust.named_signals import NamedSignals, readonly
+from ..robust.named_signals import NamedSignals
 
 __all__ = ["ClosedLoopResult", "FamilyResult", "StepResponses", "history_columns"]
-
-
-def _named(names, values) -> NamedSignals:
-    values = np.asarray(values)
-    if values.ndim == 1:
-        values = values[:, None] if len(names) == 1 else values.reshape(-1, len(names))
-    return NamedSignals(tuple(names), readonly(values, copy=True))
-
 
 
 @dataclass(frozen=True)

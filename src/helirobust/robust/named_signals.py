@@ -1,7 +1,8 @@
 """Arrays of named signals (:class:`NamedSignals`, :func:`select_columns`), shared by the simulators.
 
 The linear simulator (:mod:`helirobust.robust.lsim`), the nonlinear one and the campaigns select the channels
-of their histories by name through these; :func:`readonly` makes the arrays their frozen results hold.
+of their histories by name through these; :func:`named` and :func:`readonly` make the arrays their frozen
+results hold.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import numpy as np
 
 from helirobust.errors import InputError
 
-__all__ = ["SignalNameError", "NamedSignals", "select_columns", "readonly"]
+__all__ = ["SignalNameError", "NamedSignals", "named", "select_columns", "readonly"]
 
 
 class SignalNameError(InputError, KeyError):
@@ -123,3 +124,23 @@ def readonly(a, *, copy: bool = False, dtype=None) -> np.ndarray:
     arr = np.array(a, dtype=dtype, copy=True) if copy else np.asarray(a, dtype=dtype).view()
     arr.setflags(write=False)
     return arr
+
+
+def named(names: Sequence[str], values, *, copy: bool = False) -> NamedSignals:
+    """:class:`NamedSignals` of ``values`` with a read-only array, the one way the simulators' results are built.
+
+    Parameters
+    ----------
+    names : sequence of str
+        Signal names, in the order of the last axis of ``values``.
+    values : array_like, shape (..., len(names))
+        A 1-D ``values`` is one signal's history (a column) when there is one name, otherwise rows of
+        ``len(names)`` values.
+    copy : bool
+        ``True``: the result holds a read-only copy that later writes to ``values`` cannot reach; ``False``: a
+        read-only view (for arrays made for the result alone).
+    """
+    values = np.asarray(values)
+    if values.ndim == 1:
+        values = values[:, None] if len(names) == 1 else values.reshape(-1, len(names))
+    return NamedSignals(tuple(names), readonly(values, copy=copy))

@@ -65,7 +65,7 @@ import numpy as np
 
 from ...errors import InputError
 from ...robust.exit_status import ExitStatus
-from ...robust.named_signals import readonly
+from ...robust.named_signals import named, readonly
 from ..airframe import Airframe
 from ..model import Environment
 from ..scenarios import Scenario
@@ -74,7 +74,7 @@ from ..trim import TrimPoint, trim
 from ._kernel import _F_TEXIT, _F_VALUE, _NU, _NX, _S_NDONE, _S_REASON, _S_STATUS, _flight, _flight_batch
 from .loop_setup import (DEFAULT_CONTROLLER_RATE_HZ, DEFAULT_STEP_S, ExitLimits, _build_loop, _initial_state,
                          _Loop, _noise, _reason, _references)
-from .results import NonlinearBatchResult, NonlinearResult, _named
+from .results import NonlinearBatchResult, NonlinearResult
 
 __all__ = ["simulate_nonlinear", "simulate_nonlinear_batch"]
 
@@ -214,17 +214,17 @@ def _run_single(loop: _Loop, airframe: Airframe, tp: TrimPoint, ref: np.ndarray,
     tracked_idx = [loop.measured.index(ch) for ch in loop.tracked]
     return NonlinearResult(
         t=readonly(loop.t[:n].copy()),
-        states=_named(NONLINEAR_STATES, Xh[:n]),
-        applied_inputs=_named(INPUTS, Uh[:n]),
-        commanded_inputs=_named(INPUTS, Ch[:n]),
-        saturated=_named(INPUTS, Sh[:n].astype(bool)),
+        states=named(NONLINEAR_STATES, Xh[:n]),
+        applied_inputs=named(INPUTS, Uh[:n]),
+        commanded_inputs=named(INPUTS, Ch[:n]),
+        saturated=named(INPUTS, Sh[:n].astype(bool)),
         saturated_fraction={u: float(satc[i] / max(n, 1)) for i, u in enumerate(INPUTS)},
-        controller_outputs=_named(loop.controller_output_names, Yh[:n]),
-        measurements=_named(loop.measured, Mh[:n]),
-        references=_named(loop.tracked, ref[:n][:, tracked_idx]),
-        noise=_named(loop.measured, nz[:n].copy()),
-        output_disturbances=_named(loop.measured, loop.d_out[:n].copy()),
-        input_disturbances=_named(INPUTS, loop.d_in[:n].copy()),
+        controller_outputs=named(loop.controller_output_names, Yh[:n]),
+        measurements=named(loop.measured, Mh[:n]),
+        references=named(loop.tracked, ref[:n][:, tracked_idx]),
+        noise=named(loop.measured, nz[:n].copy()),
+        output_disturbances=named(loop.measured, loop.d_out[:n].copy()),
+        input_disturbances=named(INPUTS, loop.d_in[:n].copy()),
         advance_ratio=readonly(MUh[:n]),
         status=ExitStatus.from_code(code),
         reason=reason,
@@ -402,16 +402,16 @@ def simulate_nonlinear_batch(airframes: Airframe | Sequence[Airframe], scenario:
     rms = np.sqrt(SQERR[:, tracked_idx] / np.maximum(n_done, 1)[:, None])
     return NonlinearBatchResult(
         t=readonly(loop.t[::record_every].copy()),
-        states=_named(NONLINEAR_STATES, XH) if keep_histories else None,
-        applied_inputs=_named(INPUTS, UH) if keep_histories else None,
+        states=named(NONLINEAR_STATES, XH) if keep_histories else None,
+        applied_inputs=named(INPUTS, UH) if keep_histories else None,
         status=tuple(ExitStatus.from_code(int(c)) for c in codes),
         status_codes=readonly(codes),
         reasons=reasons,
         exit_time_s=readonly(FSTAT[:, _F_TEXIT].copy()),
         n_samples=readonly(n_done),
-        saturated_fraction=_named(INPUTS, SATC / np.maximum(n_done, 1)[:, None]),
-        peak_deviation=_named(NONLINEAR_STATES, PEAK),
-        rms_tracking_error=_named(loop.tracked, rms),
+        saturated_fraction=named(INPUTS, SATC / np.maximum(n_done, 1)[:, None]),
+        peak_deviation=named(NONLINEAR_STATES, PEAK),
+        rms_tracking_error=named(loop.tracked, rms),
         trims=tuple(tps),
         airframes=tuple(af.name for af in frames),
         masses=readonly(np.array([af.mass.m for af in frames])),

@@ -18,11 +18,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...errors import ConfigError, InputError, UnsupportedError
-from ...robust.named_signals import readonly
+from ...robust.named_signals import named, readonly
 from ...robust.plant import named_ss
 from ..airframe import Airframe
 from ..closed_loop import LoopModel, _dt_of, loop_from_design, simulate_linear
-from ..closed_loop_results import ClosedLoopResult, _named
+from ..closed_loop_results import ClosedLoopResult
 from ..robustness import TimeDomainCheck
 from ..design import LoadedDesign
 from ..scenarios import Scenario
@@ -126,18 +126,18 @@ def _from_nonlinear(loop: LoopModel, raw: NonlinearResult, n_requested: int,
     ti = raw.trim.inputs
     states = tuple(loop.plant.state_labels) if loop.plant.nstates else ()
     return ClosedLoopResult(
-        t=readonly(raw.t, copy=True), references=_named(tr, ref),
-        outputs=_named(ys, np.column_stack([raw.deviation(y) for y in ys])),
-        states=_named(states, np.column_stack([_state_deviation(raw, s) for s in states]) if states
-                      else np.zeros((n, 0))),
-        controls=_named(cmd, np.column_stack([raw.controller_outputs[f"{kname}.{c}"] for c in cmd])),
-        applied_inputs=_named(ctl, np.column_stack([raw.deviation(c) for c in ctl])),
-        measurements=_named(me, meas),
-        errors=_named(tr, ref - meas[:, [me.index(x) for x in tr]] if tr else np.zeros((n, 0))),
-        output_disturbances=_named(me, np.column_stack([raw.output_disturbances[ch] for ch in me])),
-        noise=_named(me, np.column_stack([raw.noise[ch] for ch in me])),
-        input_disturbances=_named(ctl, np.column_stack([raw.input_disturbances[c] for c in ctl])),
-        saturated=_named(ctl, np.column_stack([raw.saturated[c] for c in ctl])),
+        t=readonly(raw.t, copy=True), references=named(tr, ref, copy=True),
+        outputs=named(ys, np.column_stack([raw.deviation(y) for y in ys]), copy=True),
+        states=named(states, np.column_stack([_state_deviation(raw, s) for s in states]) if states
+                      else np.zeros((n, 0)), copy=True),
+        controls=named(cmd, np.column_stack([raw.controller_outputs[f"{kname}.{c}"] for c in cmd]), copy=True),
+        applied_inputs=named(ctl, np.column_stack([raw.deviation(c) for c in ctl]), copy=True),
+        measurements=named(me, meas, copy=True),
+        errors=named(tr, ref - meas[:, [me.index(x) for x in tr]] if tr else np.zeros((n, 0)), copy=True),
+        output_disturbances=named(me, np.column_stack([raw.output_disturbances[ch] for ch in me]), copy=True),
+        noise=named(me, np.column_stack([raw.noise[ch] for ch in me]), copy=True),
+        input_disturbances=named(ctl, np.column_stack([raw.input_disturbances[c] for c in ctl]), copy=True),
+        saturated=named(ctl, np.column_stack([raw.saturated[c] for c in ctl]), copy=True),
         saturated_fraction={c: float(raw.saturated_fraction[c]) for c in ctl},
         status=raw.status, reason=raw.reason, kind="nonlinear", scenario=raw.scenario, label=label, deltas=None,
         dt=1.0 / raw.controller_rate_hz, sampled_data=True, controller_rate_hz=float(raw.controller_rate_hz),

@@ -10,8 +10,8 @@ import numpy as np
 
 from ...errors import InputError
 from ...robust.exit_status import ExitStatus
-from ...robust.named_signals import NamedSignals, readonly
-from .results import NonlinearResult, _named
+from ...robust.named_signals import NamedSignals, named, readonly
+from .results import NonlinearResult
 
 __all__ = ["ChannelDifference", "LinearComparison", "compare_with_linear"]
 
@@ -143,7 +143,7 @@ def compare_with_linear(result: NonlinearResult, linear, *, t=None,
             diffs[ch] = ChannelDifference(ch, math.nan, math.nan, math.nan, float(np.max(np.abs(x))), 0)
         nl_cols.append(x)
         li_cols.append(y)
-    return LinearComparison(t=readonly(tn.copy()), nonlinear=_named(chans, np.column_stack(nl_cols) if chans
+    return LinearComparison(t=readonly(tn.copy()), nonlinear=named(chans, np.column_stack(nl_cols) if chans
                                                                else np.zeros((n, 0))),
-                            linear=_named(chans, np.column_stack(li_cols) if chans else np.zeros((n, 0))),
+                            linear=named(chans, np.column_stack(li_cols) if chans else np.zeros((n, 0))),
                             differences=diffs, status=result.status)

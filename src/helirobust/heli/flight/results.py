@@ -9,15 +9,11 @@ import numpy as np
 
 from ...errors import InputError
 from ...robust.exit_status import ExitStatus
-from ...robust.named_signals import NamedSignals, readonly
+from ...robust.named_signals import NamedSignals
 from ..signals import INPUTS, NONLINEAR_STATES
 from ..trim import TrimPoint
 
 __all__ = ["NonlinearResult", "NonlinearBatchResult"]
-
-
-def _named(names, values) -> NamedSignals:
-    return NamedSignals(tuple(names), readonly(values))
 
 
 @dataclass(frozen=True)
