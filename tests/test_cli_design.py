@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import os
 
 import numpy as np
 import pytest
@@ -120,6 +121,31 @@ def test_unknown_preset_and_missing_flags(tmp_path, capsys):
     (tmp_path / "file").write_text("x")
     code, out, err = run(capsys, "design", "--config", "hover", "--out", str(tmp_path / "file"))
     assert_one_line_error(code, out, err, "--out", "not a folder")
+
+
+@pytest.mark.skipif(not os.path.isfile("/proc/self/status"), reason="needs Linux procfs")
+def test_out_on_a_virtual_file_system_names_the_cause(tmp_path, capsys):
+    """Reliability probe (issue 18): ``--out /proc/x`` used to run the synthesis and then report 'No such file
+    or directory' for a temporary name; it is refused before any work (the config is not even read, so a
+    missing one is not what is reported) with what is wrong with the path."""
+    code, out, err = run(capsys, "design", "--config", str(tmp_path / "missing.toml"), "--out", "/proc/x")
+    assert_one_line_error(code, out, err, "--out", "/proc", "takes no new files or folders")
+    assert "No such file" not in err
+
+
+def test_out_below_a_file_names_the_file(tmp_path, capsys):
+    (tmp_path / "file").write_text("x")
+    code, out, err = run(capsys, "design", "--config", "hover", "--out", str(tmp_path / "file" / "sub" / "d"))
+    assert_one_line_error(code, out, err, "--out", f"{tmp_path / 'file'} is a file, not a folder")
+    assert (tmp_path / "file").read_text() == "x"
+
+
+def test_output_folder_probe_leaves_nothing(tmp_path):
+    """The writability probe removes its folder; a path that does not exist yet is accepted, not made."""
+    from helirobust.cli._common import output_folder
+
+    assert output_folder(str(tmp_path / "a" / "b")) == tmp_path / "a" / "b"
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_designs_lists_every_preset_with_its_role(capsys):
