@@ -102,9 +102,44 @@ def test_control_beyond_its_limit_is_named(xcell60):
 
 
 def test_non_convergence_says_so(xcell60):
-    # 25 kg needs more thrust than C_T_max allows (about 2.6 x the 8.2 kg weight): no trim exists.
+    # 22 kg weighs 216 N, a little more than the 213 N C_T_max allows (about 2.6 x the 8.2 kg weight), yet less
+    # than the quick check's bound with the fuselage and surfaces' largest forces added: the search runs and fails.
     with pytest.raises(TrimError, match="did not converge for hover.*residual"):
-        trim(xcell60, mass=25.0)
+        trim(xcell60, mass=22.0)
+
+
+# The X-Cell's largest main-rotor thrust in closed form, C_T_max rho pi R^2 (Omega R)^2 ([G15] Table 15.1 values,
+# ISA sea level): 0.0055 * 1.225 * pi 0.775^2 * (167 * 0.775)^2 = 212.9 N.
+XCELL_T_MAX_N = 0.0055 * 1.225 * math.pi * 0.775 ** 2 * (167.0 * 0.775) ** 2
+
+
+@pytest.mark.parametrize("mass, fragment", [
+    (1e6, "more than 'xcell60' can carry"),
+    (30.0, "more than 'xcell60' can carry"),
+    (1e-9, "less than 1/100 of the largest thrust"),
+    (0.2, "less than 1/100 of the largest thrust"),
+])
+def test_absurd_mass_is_refused_before_any_search(xcell60, mass, fragment, monkeypatch):
+    """Reliability probe (issue 18): a 1e-9 or 1e6 kg airframe used to search for 18-29 s and report a residual
+    without naming the mass. Now the check names ``mass.m`` and no model is evaluated."""
+    import helirobust.heli.trim as trim_module
+
+    def no_search(*args, **kwargs):
+        raise AssertionError("the trim search ran")
+
+    monkeypatch.setattr(trim_module, "_solve", no_search)
+    with pytest.raises(TrimError, match="^mass.m: ") as exc:
+        trim(xcell60, mass=mass)
+    assert fragment in str(exc.value) and f"{XCELL_T_MAX_N:.4g} N" in str(exc.value)
+    if mass in (1e6, 1e-9):   # an airframe file with that mass, at speed (where the surfaces add their lift)
+        with pytest.raises(TrimError, match="^mass.m: "):
+            trim(xcell60.with_mass(mass), 10.0)
+
+
+def test_weight_check_leaves_the_trimmable_range(xcell60):
+    # The trimmable hover masses 0.5-18 kg (the analysis's stable interval is trim-bounded there) pass the check.
+    for m in (0.5, 18.0):
+        assert trim(xcell60, mass=m).residual <= 1e-8
 
 
 def test_outside_validity_is_flagged_or_refused(xcell60):

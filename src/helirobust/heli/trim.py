@@ -49,6 +49,10 @@ MU_VALIDITY = 0.15
 #: Advance ratio past which no trim is tried: conventional rotors stay below about 0.5 (retreating-blade stall;
 #: Leishman, *Principles of Helicopter Aerodynamics*, 2nd ed., sec. 5.2).
 MU_ENVELOPE = 0.5
+#: Largest ratio of the main rotor's largest thrust to the weight for which a trim is tried. Rotorcraft lift a
+#: few times their weight at most (the X-Cell 60: 2.6); a weight below 1/100 of the rotor's thrust is a
+#: mistyped mass (grams for kilograms, say), and the search would run for many seconds before failing.
+MAX_THRUST_TO_WEIGHT = 100.0
 #: Largest accepted scaled residual of a trim (the issue's hover requirement is 1e-8).
 DEFAULT_TOL = 1e-8
 
@@ -227,6 +231,39 @@ def _solve(airframe: Airframe, env: Environment, speed: float, direction_deg: fl
     return sol.x * _UNKNOWN_SCALE, float(np.linalg.norm(sol.fun))
 
 
+def _check_weight(airframe: Airframe, env: Environment, speed: float, climb: float) -> None:
+    """Refuse, before any search, a mass that no trim can carry (a quick necessary check).
+
+    The main rotor's thrust is clipped at ``T_max = C_T_max rho pi R^2 (Omega R)^2`` (:mod:`helirobust.heli.model`);
+    the other surfaces and the fuselage carry at most their stall or drag force ``0.5 rho V^2 S`` each, with
+    ``V`` bounded by the ground speed, climb rate, wind and the rotor's largest induced velocity. A weight above
+    their sum cannot be carried. A weight below ``T_max / MAX_THRUST_TO_WEIGHT`` is not a helicopter of this
+    rotor.
+
+    Raises
+    ------
+    TrimError
+        Naming ``mass.m``, the weight and the bound it breaks.
+    """
+    mr, m = airframe.main_rotor, airframe.mass.m
+    area = math.pi * mr.R ** 2
+    t_max = mr.C_T_max * env.rho * area * (mr.Omega * mr.R) ** 2
+    weight = m * env.g
+    v_induced = math.sqrt(t_max / (2.0 * env.rho * area * mr.eta_w))
+    v_air = math.hypot(speed, climb) + float(np.linalg.norm(env.wind_ned)) + v_induced
+    f = airframe.fuselage
+    surfaces = (airframe.horizontal_stabilizer.S + airframe.vertical_fin.S + f.S_x + f.S_y + f.S_z)
+    carried = t_max + 0.5 * env.rho * v_air ** 2 * surfaces
+    if weight > carried:
+        raise TrimError(f"mass.m: {m:g} kg weighs {weight:.4g} N, more than '{airframe.name}' can carry: its main "
+                        f"rotor's largest thrust is {t_max:.4g} N (C_T_max rho pi R^2 (Omega R)^2) and its other "
+                        f"surfaces add at most {carried - t_max:.3g} N here; no trim exists")
+    if weight * MAX_THRUST_TO_WEIGHT < t_max:
+        raise TrimError(f"mass.m: {m:g} kg weighs {weight:.3g} N, less than 1/{MAX_THRUST_TO_WEIGHT:g} of the "
+                        f"largest thrust of the main rotor of '{airframe.name}' ({t_max:.4g} N): not a mass this "
+                        "rotor can trim (rotorcraft lift a few times their weight); check the unit (kg)")
+
+
 def _initial_guess(airframe: Airframe, env: Environment) -> np.ndarray:
     """Hover estimate: collective from blade-element/momentum theory for T = m g, the rest zero."""
     mr = airframe.main_rotor
@@ -277,7 +314,9 @@ def trim(airframe: Airframe, speed: float = 0.0, direction: str | float = "forwa
     InputError
         On a negative or non-finite speed, a bad direction, climb or mass.
     TrimError
-        When the solve does not converge, or the trim needs a control beyond its limit (naming which).
+        When the solve does not converge, or the trim needs a control beyond its limit (naming which); at once,
+        before any search, for a mass the main rotor cannot carry or a weight below 1/100 of its largest thrust
+        (naming ``mass.m``).
     """
     if not isinstance(airframe, Airframe):
         raise InputError("airframe", f"expected an Airframe, got {type(airframe).__name__}")
@@ -302,6 +341,7 @@ def trim(airframe: Airframe, speed: float = 0.0, direction: str | float = "forwa
     env = Environment() if env is None else env
     if not isinstance(env, Environment):
         raise InputError("env", f"expected an Environment, got {type(env).__name__}")
+    _check_weight(airframe, env, speed, climb)
 
     wind = np.asarray(env.wind_ned)
     n_steps = max(1, math.ceil(speed / 2.0), math.ceil(abs(climb) / 1.0), math.ceil(float(np.linalg.norm(wind)) / 2.0))
