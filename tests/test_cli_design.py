@@ -178,3 +178,18 @@ def test_criteria_needs_a_design_folder(tmp_path, capsys):
     code = main(["criteria", "--design", str(tmp_path / "none"), "--scenario", "hover-velocity-small"])
     out, err = capsys.readouterr()
     assert_one_line_error(code, out, err, "--design")
+
+
+def test_worst_case_flight_lines_give_each_channel_its_unit(capsys):
+    """A translation mu design tracks the forward and side speeds u, v (m/s); an attitude channel such as psi is in rad: each
+    tracking RMS is printed in its channel's unit (heli.signals.UNITS), not all in rad."""
+    from helirobust.cli.design import _print_musyn
+
+    v = {"peak_upper": 1.0, "nominal_performance": 1.0}
+    _print_musyn({"level": 1.0, "performance_level": "gamma", "reduction": None,
+                  "dk_iteration": {"iterations": [], "stop_reason": "converged", "time_s": 1.0},
+                  "verification": {"hinf": v, "mu": v},
+                  "worst_case_flights": [{"label": "mu at mass", "status": "completed",
+                                          "tracking_rms": {"u": 0.25, "v": 0.125, "psi": 0.5}}]})
+    line = capsys.readouterr().out.splitlines()[-1]
+    assert line.endswith("tracking RMS u 0.25 m/s, v 0.125 m/s, psi 0.5 rad"), line

@@ -116,6 +116,8 @@ def _cmd_design(args) -> int:
 
 
 def _print_musyn(m: dict) -> None:
+    from ..heli.signals import UNITS
+
     dk = m["dk_iteration"]
     print(f"[musyn] D-K iteration at performance level {fmt(m['level'])} ({m['performance_level']}), "
           f"{len(dk['iterations'])} iterations ({dk['stop_reason']}), {dk['time_s']:.1f} s")
@@ -131,7 +133,7 @@ def _print_musyn(m: dict) -> None:
     if r is not None:
         print(f"  controller order {r['full_order']} reduced to {r['order']} (verified on the full uncertainty)")
     for f in m["worst_case_flights"]:
-        rms = ", ".join(f"{ch} {fmt(v, '.3g')} rad" for ch, v in f["tracking_rms"].items())
+        rms = ", ".join(f"{ch} {fmt(v, '.3g')} {UNITS.get(ch, '')}".rstrip() for ch, v in f["tracking_rms"].items())
         print(f"  nonlinear flight, {f['label']}: {f['status']}, tracking RMS {rms}")
 
 

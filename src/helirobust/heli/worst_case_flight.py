@@ -64,7 +64,7 @@ class WorstCaseFlight:
     status, reason : str
         Exit status of the simulation.
     tracking_rms, max_tracking_error : dict of str to float
-        Per tracked channel (rad).
+        Per tracked channel, in the channel's unit (:data:`helirobust.heli.signals.UNITS`: rad, rad/s, m/s, m).
     saturated_fraction : dict of str to float
     """
 
