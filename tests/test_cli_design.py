@@ -181,7 +181,7 @@ def test_criteria_needs_a_design_folder(tmp_path, capsys):
 
 
 def test_worst_case_flight_lines_give_each_channel_its_unit(capsys):
-    """A translation mu design tracks the forward and side speeds u, v (m/s); an attitude channel such as psi is in rad: each
+    """A translation mu design tracks the forward and side speeds u, v (m/s), an attitude design angles (rad): each
     tracking RMS is printed in its channel's unit (heli.signals.UNITS), not all in rad."""
     from helirobust.cli.design import _print_musyn
 

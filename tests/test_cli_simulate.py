@@ -152,7 +152,8 @@ def test_family_entries_per_delta(capsys, small_hover_dir, tmp_path):
 
 def test_family_chunks_equal_one_batch(small_hover_dir):
     """Streaming the family a few members at a time gives the members of one batch, bit for bit."""
-    from helirobust.heli.closed_loop import family_chunks, loop_from_design, simulate_family
+    from helirobust.heli.closed_loop import family_chunks, simulate_family
+    from helirobust.heli.loop_model import loop_from_design
     from helirobust.heli.design import load_design
 
     loop = loop_from_design(load_design(small_hover_dir), uncertainty="mass", mass_range=0.2)

@@ -75,6 +75,7 @@ RANKS = {
     "helirobust.heli.design": 10.4,
     "helirobust.heli.flight": 10.7,
     "helirobust.heli.baselines": 10.5,
+    "helirobust.heli.loop_model": 10.5,   # the linear loop of a design (closed_loop runs it)
     "helirobust.heli.closed_loop": 10.5,
     # Inside the layer-10 packages, ranks rise in import order: plant files before the design config, the
     # config before running a design, a run before the design folder; the flight kernel, results and controller

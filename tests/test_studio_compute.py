@@ -8,7 +8,7 @@ import pytest
 
 from helirobust.errors import AssumptionError
 from helirobust.heli.design import load_design_config, run_design
-from helirobust.heli.closed_loop import LoopModel, closed_loop
+from helirobust.heli.loop_model import LoopModel, closed_loop
 from helirobust.robust.freqresp import freqresp
 from helirobust.robust.plant import reorder
 from helirobust.studio.compute import evaluate

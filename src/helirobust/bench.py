@@ -147,7 +147,7 @@ from helirobust.heli.design import DesignResult, build_weights, load_design_conf
 from helirobust.heli.design.musyn_settings import MuSynthesisSettings  # noqa: E402
 from helirobust.heli.mu_design import mu_generalized_plant  # noqa: E402
 from helirobust.heli.scenarios import Scenario, load_scenario  # noqa: E402
-from helirobust.heli.closed_loop import LoopModel, loop_from_design  # noqa: E402
+from helirobust.heli.loop_model import LoopModel, loop_from_design  # noqa: E402
 from helirobust.heli.trim import TrimPoint  # noqa: E402
 from helirobust.robust.freqresp import sigma  # noqa: E402
 from helirobust.robust.hinf import hinfsyn  # noqa: E402
@@ -552,7 +552,7 @@ class HoverProblem:
     design : DesignResult
         ``run_design(load_design_config("hover"))``.
     loop : LoopModel
-        The design's loop with the paper's mass uncertainty (:func:`helirobust.heli.closed_loop.loop_from_design`).
+        The design's loop with the paper's mass uncertainty (:func:`helirobust.heli.loop_model.loop_from_design`).
     uncertain_closed_loop : UncertainSystem
         ``Fu(M_cl, delta I)``: the loop closed around the uncertain plant (every loop input and output).
     step_loop : UncertainSystem

@@ -70,7 +70,8 @@ from ..heli.scenarios import Scenario, load_scenario
 from ..heli.schedule import load_schedule, retrimmed
 from ..heli.flight.scheduled import ScheduledController
 from ..heli.signals import INPUTS
-from ..heli.closed_loop import LoopModel, simulate_linear
+from ..heli.closed_loop import simulate_linear
+from ..heli.loop_model import LoopModel
 from ..heli.trim import TrimPoint, trim
 from ..heli.parameter_sweep import sweep_parameters
 from ..heli.parameter_uncertainty import select_subsystem

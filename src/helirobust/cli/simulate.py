@@ -185,7 +185,8 @@ def _run(args, design_dir, scenario, out, deltas, samples, seed, mass_range, rat
     from ..fileio import write_json
     from ..heli.design import load_design
     from ..heli.closed_loop_metrics import comparison_json, metrics_json
-    from ..heli.closed_loop import family_chunks, loop_from_design, simulate_linear
+    from ..heli.closed_loop import family_chunks, simulate_linear
+    from ..heli.loop_model import loop_from_design
     from .family_output import HISTORY_FILE, METRICS_FILE, stream_family
     from ..heli.closed_loop_results import history_columns
     from ..heli.flight.design_flight import compare_linear_nonlinear

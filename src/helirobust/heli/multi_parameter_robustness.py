@@ -33,7 +33,7 @@ import numpy as np
 from ..errors import HelirobustError, InputError
 from ..robust.mu import MuResult, mu_analysis
 from .baselines import Baseline, attempt_baselines
-from .closed_loop import loop_from_design
+from .loop_model import loop_from_design
 from .design import AirframePlant, LoadedDesign
 from .flight.design_flight import CHECK_FLIGHT_S, default_check_scenario
 from .mu_design import RobustPerformanceCheck, robust_performance_check

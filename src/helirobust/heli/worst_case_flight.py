@@ -27,7 +27,7 @@ import numpy as np
 
 from ..errors import InputError
 from .airframe import Airframe
-from .closed_loop import LoopModel, loop_from_design
+from .loop_model import LoopModel, loop_from_design
 from .design import DesignResult
 from .flight.design_flight import CHECK_FLIGHT_S, default_check_scenario, simulate_nonlinear_design
 from .mu_design import RobustPerformanceCheck

@@ -13,7 +13,7 @@ and the controller from :func:`helirobust.heli.design.synthesize`, the continuou
 a weight change does not need them).
 
 **The loop.** Everything after the synthesis is read off one closed loop,
-:func:`helirobust.heli.closed_loop.closed_loop` (inputs ``ref_<t>``, ``du_<c>``, ...; outputs the plant outputs,
+:func:`helirobust.heli.loop_model.closed_loop` (inputs ``ref_<t>``, ``du_<c>``, ...; outputs the plant outputs,
 ``cmd_<c>``, ``e_<t>``): ``S = ref -> e``, ``KS = ref -> cmd``, ``T = ref -> y_t`` (the maps the
 mixed-sensitivity plant weights; :mod:`helirobust.robust.conditions`), and the time responses are simulated
 on it exactly (:func:`helirobust.robust.lsim.simulate`, zero-order hold, exact for steps).
@@ -42,7 +42,7 @@ import numpy as np
 from ..errors import NumericalError
 from ..heli.baselines import feedback_form
 from ..heli.design import DesignConfig, build_model, synthesize
-from ..heli.closed_loop import LoopModel, closed_loop
+from ..heli.loop_model import LoopModel, closed_loop
 from ..heli.trim import TrimPoint
 from ..robust.freqresp import freqresp, singular_values
 from ..robust.hinf import HinfResult

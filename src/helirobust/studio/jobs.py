@@ -28,7 +28,7 @@ import numpy as np
 
 from ..errors import HelirobustError, UnsupportedError
 from ..heli.airframe import load_airframe
-from ..heli.closed_loop import LoopModel, closed_loop
+from ..heli.loop_model import LoopModel, closed_loop
 from ..heli.design import AirframePlant
 from ..heli.scenarios import load_scenario
 from ..heli.flight.design_flight import simulate_nonlinear_design

@@ -25,7 +25,7 @@ if TYPE_CHECKING:
     from ..heli.linearize import Linearization
     from ..heli.schedule import EnvelopeFlight, ScheduleResult
     from ..heli.scenarios import Scenario
-    from ..heli.closed_loop import LoopModel
+    from ..heli.loop_model import LoopModel
     from ..heli.closed_loop_results import FamilyResult, StepResponses
     from ..heli.flight.design_flight import LinearNonlinearComparison
     from ..heli.subsystems import CouplingReport

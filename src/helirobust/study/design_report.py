@@ -21,7 +21,8 @@ from pathlib import Path
 import numpy as np
 
 from ..heli.airframe import load_airframe
-from ..heli.closed_loop import loop_from_design, unit_step_responses
+from ..heli.closed_loop import unit_step_responses
+from ..heli.loop_model import loop_from_design
 from ..heli.design import load_design
 from ..heli.flight.design_flight import compare_linear_nonlinear, default_check_scenario
 from ..heli.scenarios import load_scenario

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import plotting as pl
-from ..heli.closed_loop import loop_from_design
+from ..heli.loop_model import loop_from_design
 from ..heli.design import load_design, run_design, write_design
 from ..heli.flight.criteria import LIMITS, FlightCriteria, flight_criteria, output_feedback
 from ..heli.flight.design_flight import simulate_nonlinear_design

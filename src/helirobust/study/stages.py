@@ -15,7 +15,8 @@ from ..heli.design import load_design_config, run_design, write_design
 from ..heli.linearize import linearize
 from ..heli.closed_loop_metrics import result_metrics, unit_step_metrics
 from ..heli.scenarios import load_scenario
-from ..heli.closed_loop import loop_from_design, simulate_family, unit_step_responses
+from ..heli.closed_loop import simulate_family, unit_step_responses
+from ..heli.loop_model import loop_from_design
 from ..heli.flight.design_flight import compare_linear_nonlinear
 from ..heli.subsystems import coupling
 from ..heli.trim import trim

@@ -53,7 +53,7 @@ from ...robust.norms import spectral_abscissa
 from ...robust.pole_table import pole_table
 from ...robust.recovery import recovery_metrics
 from ...robust.step_metrics import step_metrics
-from ..closed_loop import loop_from_design
+from ..loop_model import loop_from_design
 from ..design import LoadedDesign, build_model
 from ..design.config import AirframePlant
 from ..scenarios import Disturbance, NoiseSpec, Reference, Scenario

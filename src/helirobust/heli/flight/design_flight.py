@@ -1,7 +1,7 @@
 """A design's controller flown on the nonlinear model: its histories under the linear loop's names, the linear
 sampled-data prediction beside it, and the check flights of the robustness analysis.
 
-:func:`simulate_nonlinear_design` flies the controller of a :class:`~helirobust.heli.closed_loop.LoopModel` on the
+:func:`simulate_nonlinear_design` flies the controller of a :class:`~helirobust.heli.loop_model.LoopModel` on the
 X-Cell's 6-DOF model (:func:`helirobust.heli.flight.simulate_nonlinear`: discrete at 100 Hz by default,
 saturation, servos, noise, the heading-heave stabilizer) and returns its histories under the same names as
 :func:`helirobust.heli.closed_loop.simulate_linear`; :func:`compare_linear_nonlinear` puts the linear
@@ -21,7 +21,8 @@ from ...errors import ConfigError, InputError, UnsupportedError
 from ...robust.named_signals import named, readonly
 from ...robust.plant import named_ss
 from ..airframe import Airframe
-from ..closed_loop import LoopModel, _dt_of, loop_from_design, simulate_linear
+from ..closed_loop import simulate_linear
+from ..loop_model import LoopModel, loop_from_design, sample_time_of
 from ..closed_loop_results import ClosedLoopResult
 from ..robustness import TimeDomainCheck
 from ..design import LoadedDesign
@@ -225,7 +226,7 @@ def simulate_nonlinear_design(loop: LoopModel, scenario: Scenario, rng: np.rando
     if untracked:
         raise ConfigError("scenario.reference", f"scenario {scenario.name!r} has references on {untracked} but the "
                                                 f"controller of {loop.name!r} tracks {list(loop.tracked)}")
-    kdt = _dt_of(loop.controller)
+    kdt = sample_time_of(loop.controller)
     K = loop.controller
     if kdt is True:
         K = named_ss(K.A, K.B, K.C, K.D, 1.0 / float(controller_rate_hz), inputs=K.input_labels,
