@@ -8,6 +8,7 @@ cycle among the modules (inside a package too, where the ranks cannot see one).
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 import pytest
@@ -311,3 +312,29 @@ def test_cycle_checker_finds_a_cycle_inside_a_package(tmp_path):
     graph = _import_graph(sorted(pkg.rglob("*.py")), src=tmp_path / "helirobust")
     assert graph["helirobust.pkg.c"] == {"helirobust.pkg.a", "helirobust.pkg.b"}
     assert _cycles(graph) == [["helirobust.pkg", "helirobust.pkg.a"]]
+
+
+# Words that tie text to the helicopter or to the reproduced paper; the generic layer's code, docstrings and
+# messages use none of them (its sources are textbooks and papers named by author).
+_APPLICATION_WORDS = re.compile(r"helicop|rotorcraft|x-?cell|gavrilets|airframe|\brotor|\bpaper\b|paper_|"
+                                r"\bEq\. ?(29|3[0-9])\b(?! of)", re.IGNORECASE)
+
+
+def _application_words(paths: list[Path], root: Path = SRC.parent) -> list[str]:
+    return [f"{p.relative_to(root)}:{i}: {m.group(0)!r}" for p in paths
+            for i, line in enumerate(p.read_text().splitlines(), 1) for m in _APPLICATION_WORDS.finditer(line)]
+
+
+def test_generic_layer_text_names_no_application():
+    """robust/ speaks generically: no helicopter, airframe or rotor, no 'the paper', no paper equation keys."""
+    hits = _application_words(sorted((SRC / "robust").rglob("*.py")))
+    assert not hits, "the generic layer names the application: " + "; ".join(hits)
+
+
+def test_application_word_check_can_fail(tmp_path):
+    """A docstring citing the paper's equation, a message naming the helicopter are found; a textbook equation
+    (S&P Eq. 2.73) is not."""
+    f = tmp_path / "x.py"
+    f.write_text('"""Weights of the paper (Eq. 29)."""\nraise ValueError("the helicopter\'s mass")\n# S&P Eq. 2.73\n')
+    found = [h.split(": ", 1)[1] for h in _application_words([f], tmp_path)]
+    assert found == ["'paper'", "'Eq. 29'", "'helicop'"]

@@ -1,6 +1,6 @@
 """Generic robust-control layer: uncertain systems, LFTs, weights, generalized plants, H-infinity synthesis,
-mu, margins, reduction, linear simulation and step metrics. It knows nothing of helicopters and can be lifted
-out as a library.
+mu, margins, reduction, linear simulation and step metrics. It knows nothing of any one application (no vehicle,
+no model of one, no publication's numbering) and can be lifted out as a library.
 
 Every public name below can be imported from this package (``from helirobust.robust import mu_analysis``); the
 submodule is loaded on first use, so numba kernels compile only when needed. Six functions share their

@@ -3,7 +3,7 @@ and a bisection at each edge.
 
 A robustness margin of an affine uncertain model (mu, the exact real-parameter scan) says how far the *model*
 may move; the question a user asks is how far the *parameter* may move with the system still acceptable, judged
-each time on the system rebuilt at that value (re-trimmed and re-linearized, for a helicopter). The check is a
+each time on the system rebuilt at that value (for a nonlinear plant, re-trimmed and re-linearized). The check is a
 function ``check(value) -> (failure, detail)``: ``failure`` is ``None`` where the check holds, otherwise a short
 word saying why not (``"instability"``, ``"trim"``, ``"physical"``, ...), ``detail`` a sentence.
 
