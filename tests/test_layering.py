@@ -338,3 +338,42 @@ def test_application_word_check_can_fail(tmp_path):
     f.write_text('"""Weights of the paper (Eq. 29)."""\nraise ValueError("the helicopter\'s mass")\n# S&P Eq. 2.73\n')
     found = [h.split(": ", 1)[1] for h in _application_words([f], tmp_path)]
     assert found == ["'paper'", "'Eq. 29'", "'helicop'"]
+
+
+ARCHITECTURE = SRC.parents[1] / "docs" / "architecture.md"
+
+
+def _undocumented(doc: str, src: Path = SRC) -> tuple[list[str], list[str]]:
+    """Folders under ``src`` not in the module map as ``folder/``, and modules named there by no dotted suffix of
+    their name (``closed_loop``, ``heli.signals``, ``plotting.py``, ``mu/`` ...)."""
+    folders = [f"{d.relative_to(src)}/" for d in sorted(src.rglob("*"))
+               if d.is_dir() and d.name != "__pycache__" and any(f.is_file() for f in d.iterdir())]
+    missing_folders = [f for f in folders if f"`{f}`" not in doc]
+    missing_modules = []
+    for p in sorted(src.rglob("*.py")):
+        parts = _module_name(p, src).split(".")[1:]
+        if not parts:
+            continue
+        names = [".".join(parts[k:]) for k in range(len(parts))]
+        if not any(f"`{n}`" in doc or f"`{n}.py`" in doc or f"`{n}/`" in doc for n in names):
+            missing_modules.append(".".join(parts))
+    return missing_folders, missing_modules
+
+
+def test_architecture_doc_names_every_folder_and_module():
+    """docs/architecture.md's module map says, for every folder that exists, what lives there, and names every
+    module (the ranks above are the same table, enforced)."""
+    folders, modules = _undocumented(ARCHITECTURE.read_text())
+    assert not folders, f"folders missing from docs/architecture.md's module map: {folders}"
+    assert not modules, f"modules docs/architecture.md does not name: {modules}"
+
+
+def test_undocumented_check_can_fail(tmp_path):
+    pkg = tmp_path / "helirobust" / "heli"
+    pkg.mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    (pkg / "trim.py").write_text("")
+    (pkg / "new_idea.py").write_text("")
+    doc = "| `heli/` | the helicopter: `trim` |"
+    assert _undocumented(doc, tmp_path / "helirobust") == ([], ["heli.new_idea"])
+    assert _undocumented("`trim` `new_idea`", tmp_path / "helirobust") == (["heli/"], ["heli"])
