@@ -135,6 +135,7 @@ import scipy.linalg  # noqa: E402
 
 from helirobust import __version__  # noqa: E402
 from helirobust.errors import InputError  # noqa: E402
+from helirobust.fileio import to_jsonable  # noqa: E402
 from helirobust.heli.airframe import Airframe  # noqa: E402
 from helirobust.heli.flight._kernel import _NX, _NZ, _loop_deriv  # noqa: E402
 from helirobust.heli.flight.api import (_check_airframe, _trim_env, simulate_nonlinear,  # noqa: E402
@@ -375,7 +376,7 @@ class CaseResult:
              "runs": self.runs, "peer_runs": self.peer_runs, "load_average": list(self.load_average),
              "note": self.note}
         d.update(self.extra)
-        return _jsonable(d)
+        return to_jsonable(d)
 
 
 @dataclass(frozen=True)
@@ -410,7 +411,7 @@ class ScalingResult:
     note: str = ""
 
     def summary(self) -> dict:
-        return _jsonable(dataclasses.asdict(self))
+        return to_jsonable(dataclasses.asdict(self))
 
 
 def _scaling(case: str, size_name: str, sizes, timings: Sequence[Timing], peaks=(), note: str = "") -> ScalingResult:
@@ -509,21 +510,6 @@ class BenchReport:
             d["quick"] = self.settings.quick
             out.append(d)
         return out
-
-
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, (np.bool_, bool)):
-        return bool(x)
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, (float, np.floating)):
-        v = float(x)
-        return v if math.isfinite(v) else None
-    return x
 
 
 def _ratio(peer: float | None, ours: float | None) -> float | None:
