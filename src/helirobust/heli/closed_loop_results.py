@@ -10,14 +10,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
-from ..robust.exit_status import ExitStatus
+from ..robust.exit_status import ExitStatus, RunStatus
 from ..robust.named_signals import NamedSignals
 
 __all__ = ["ClosedLoopResult", "FamilyResult", "StepResponses", "history_columns"]
 
 
 @dataclass(frozen=True)
-class ClosedLoopResult:
+class ClosedLoopResult(RunStatus):
     """One closed-loop run (linear or nonlinear), every signal named; deviations from the trim point.
 
     Histories end at the last valid sample (the whole grid when ``status`` is COMPLETED).
@@ -104,14 +104,6 @@ class ClosedLoopResult:
     n_requested: int
     notes: tuple[str, ...] = ()
     design: str = ""
-
-    @property
-    def completed(self) -> bool:
-        return self.status is ExitStatus.COMPLETED
-
-    @property
-    def n_samples(self) -> int:
-        return int(self.t.size)
 
     @property
     def tracked(self) -> tuple[str, ...]:

@@ -1,14 +1,15 @@
 """Why a simulation stopped (:class:`ExitStatus`), shared by every simulator.
 
 The linear simulator (:mod:`helirobust.robust.lsim`), the nonlinear one and the campaigns all return an
-:class:`ExitStatus` with their histories; its integer code is what batch results store.
+:class:`ExitStatus` with their histories; its integer code is what batch results store. :class:`RunStatus`
+gives a run's result its ``completed`` and ``n_samples``.
 """
 
 from __future__ import annotations
 
 import enum
 
-__all__ = ["ExitStatus"]
+__all__ = ["ExitStatus", "RunStatus"]
 
 
 class ExitStatus(enum.Enum):
@@ -51,3 +52,20 @@ class ExitStatus(enum.Enum):
 
 
 _STATUS_ORDER: tuple[ExitStatus, ...] = tuple(ExitStatus)
+
+
+class RunStatus:
+    """What every one-run result derives from its ``status`` (an :class:`ExitStatus`) and its time grid ``t``
+    (a mixin of the frozen result dataclasses; it adds no field)."""
+
+    __slots__ = ()
+
+    @property
+    def completed(self) -> bool:
+        """True when the whole requested grid was simulated."""
+        return self.status is ExitStatus.COMPLETED
+
+    @property
+    def n_samples(self) -> int:
+        """Number of samples of the history (the whole grid when completed)."""
+        return int(self.t.size)

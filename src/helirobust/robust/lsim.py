@@ -68,7 +68,7 @@ import numpy as np
 from helirobust.errors import InputError, SimulationError, UnsupportedError
 from helirobust.robust.discretize import (Method, as_statespace, check_finite, check_sample_time,
                                           is_foh, signal_names)
-from helirobust.robust.exit_status import ExitStatus
+from helirobust.robust.exit_status import ExitStatus, RunStatus
 from helirobust.robust.named_signals import NamedSignals, index_of, readonly
 
 __all__ = [
@@ -870,7 +870,7 @@ class _Histories:
 
 
 @dataclass(frozen=True)
-class LsimResult(_Histories):
+class LsimResult(_Histories, RunStatus):
     """Histories of one linear simulation.
 
     Arrays end at the last valid sample: for a run that diverged, at the first sample whose state norm exceeded
@@ -905,10 +905,6 @@ class LsimResult(_Histories):
     method: str
     n_requested: int
     divergence_bound: float
-
-    @property
-    def completed(self) -> bool:
-        return self.status is ExitStatus.COMPLETED
 
     @property
     def inputs(self) -> NamedSignals:

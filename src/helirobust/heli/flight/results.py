@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ...errors import InputError
-from ...robust.exit_status import ExitStatus
+from ...robust.exit_status import ExitStatus, RunStatus
 from ...robust.named_signals import NamedSignals
 from ..signals import INPUTS, NONLINEAR_STATES
 from ..trim import TrimPoint
@@ -17,7 +17,7 @@ __all__ = ["NonlinearResult", "NonlinearBatchResult"]
 
 
 @dataclass(frozen=True)
-class NonlinearResult:
+class NonlinearResult(RunStatus):
     """One nonlinear closed-loop flight.
 
     All histories are sampled on the controller grid ``t`` (s) and end at the exit sample (inclusive).
@@ -87,14 +87,6 @@ class NonlinearResult:
     controller_rate_hz: float
     step_s: float
     settings: dict = field(default_factory=dict)
-
-    @property
-    def completed(self) -> bool:
-        return self.status is ExitStatus.COMPLETED
-
-    @property
-    def n_samples(self) -> int:
-        return int(self.t.size)
 
     def signal(self, name: str) -> np.ndarray:
         """A history by name: a state or an input (applied, absolute), ``"advance_ratio"``, ``"ref_<channel>"``
