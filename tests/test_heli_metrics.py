@@ -16,6 +16,7 @@ import scipy.optimize
 
 from helirobust.errors import InputError
 from helirobust.heli import closed_loop as S
+from helirobust.heli import loop_model as LM
 from helirobust.heli import closed_loop_metrics as HM
 from helirobust.heli.scenarios import Disturbance, Reference, Scenario
 from helirobust.robust.exit_status import ExitStatus
@@ -39,7 +40,7 @@ def _plant():
 
 def _loop(kp=KP, kd=KD, **kw):
     K = named_ss([], [], [], [[kp, -kd]], 0, inputs=["e_theta", "q"], outputs=["delta_c"], name="K")
-    return S.LoopModel(_plant(), K, **kw)
+    return LM.LoopModel(_plant(), K, **kw)
 
 
 def _scenario(duration=20.0, disturbances=()):

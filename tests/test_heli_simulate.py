@@ -11,6 +11,7 @@ import scipy.signal
 
 from helirobust.errors import ConfigError, InputError
 from helirobust.heli import closed_loop as S
+from helirobust.heli import loop_model as LM
 from helirobust.heli import closed_loop_results as R
 from helirobust.heli.flight import design_flight as NL
 from helirobust.heli.parameter_uncertainty import mass_uncertainty
@@ -52,7 +53,7 @@ def hover_hinf(xcell60, hover_trim, hover_lin):
 def loop(hover_hinf):
     af, tp, G, K = hover_hinf
     um = mass_uncertainty(af, 0.2, subsystem="lat-long", grid=(-1.0, 0.0, 1.0))
-    return S.LoopModel(G, K, uncertain=um, trim_point=tp, airframe=af, name="test-hover")
+    return LM.LoopModel(G, K, uncertain=um, trim_point=tp, airframe=af, name="test-hover")
 
 
 def _reference_closed_loop(G, K):
@@ -150,7 +151,7 @@ def test_sampled_data_loop_matches_step_by_step_reference(hover_hinf, loop):
         x, xk = Ad @ x + Bd @ up, Akd @ xk + Bkd @ v
     Y = np.array(Y)
     np.testing.assert_allclose(res.outputs.values, Y, atol=1e-9 * np.abs(Y).max())
-    cl = S.closed_loop(loop, controller_rate_hz=50.0)
+    cl = LM.closed_loop(loop, controller_rate_hz=50.0)
     assert cl.dt == pytest.approx(0.02)
 
 
@@ -190,7 +191,7 @@ def test_unstable_loop_ends_with_its_exit_status(hover_hinf, loop):
     Kbad = named_ss(K.A, K.B, -40.0 * np.asarray(K.C), -40.0 * np.asarray(K.D), 0, inputs=K.input_labels,
                     outputs=K.output_labels, states=K.state_labels)
     bad = dataclasses.replace(loop, controller=Kbad, uncertain=None)
-    assert np.linalg.eigvals(S.closed_loop(bad).A).real.max() > 0
+    assert np.linalg.eigvals(LM.closed_loop(bad).A).real.max() > 0
     res = S.simulate_linear(bad, _scenario(duration=30.0), np.random.default_rng(0), divergence_bound=1e3)
     assert res.status is ExitStatus.DIVERGED and "diverged" in res.reason
     assert res.t[-1] < 30.0 and res.n_samples < res.n_requested
@@ -207,7 +208,7 @@ def test_unstable_loop_below_the_bound_is_diverged_not_completed(hover_hinf, loo
     Kbad = named_ss(K.A, K.B, -40.0 * np.asarray(K.C), -40.0 * np.asarray(K.D), 0, inputs=K.input_labels,
                     outputs=K.output_labels, states=K.state_labels)
     bad = dataclasses.replace(loop, controller=Kbad, uncertain=None)
-    growth = np.linalg.eigvals(S.closed_loop(bad).A).real.max()  # independent: the largest pole's growth rate
+    growth = np.linalg.eigvals(LM.closed_loop(bad).A).real.max()  # independent: the largest pole's growth rate
     dur = 1.0
     assert growth * dur > np.log(S.UNSTABLE_GROWTH)
     res = S.simulate_linear(bad, _scenario(duration=dur), np.random.default_rng(0), divergence_bound=1e300)
@@ -296,11 +297,11 @@ def test_loop_model_validates_controller_names(hover_hinf):
     Kx = named_ss(K.A, K.B, K.C, K.D, 0, inputs=["e_theta", "e_phi", "q", "yaw"], outputs=K.output_labels,
                   states=K.state_labels)
     with pytest.raises(InputError, match="'yaw'"):
-        S.LoopModel(G, Kx)
+        LM.LoopModel(G, Kx)
     Ky = named_ss(K.A, K.B, K.C, K.D, 0, inputs=K.input_labels, outputs=["delta_a", "delta_p"],
                   states=K.state_labels)
     with pytest.raises(InputError, match="controller.outputs"):
-        S.LoopModel(G, Ky)
+        LM.LoopModel(G, Ky)
 
 
 def test_history_columns_are_named(loop):
@@ -347,7 +348,7 @@ def test_hover_preset_design_on_its_scenarios(tmp_path):
 
     res = D.run_design(D.load_design_config("hover"))
     D.write_design(res, tmp_path / "hover")
-    lp = S.loop_from_design(tmp_path / "hover", uncertainty="mass")
+    lp = LM.loop_from_design(tmp_path / "hover", uncertainty="mass")
     assert lp.tracked == ("theta", "phi")
     for name in ("hover", "hover-small"):
         r = S.simulate_linear(lp, load_scenario(name), np.random.default_rng(0))
@@ -355,7 +356,7 @@ def test_hover_preset_design_on_its_scenarios(tmp_path):
         assert max(np.abs(r.controls.values).max(axis=0)) < 0.096  # within the cyclic travel
     fam = S.simulate_family(lp, load_scenario("hover-small"), np.random.default_rng(0))
     assert all(s is ExitStatus.COMPLETED for s in fam.statuses)
-    nl = NL.simulate_nonlinear_design(S.loop_from_design(tmp_path / "hover", controller="auto"),
+    nl = NL.simulate_nonlinear_design(LM.loop_from_design(tmp_path / "hover", controller="auto"),
                                      load_scenario("hover-small"), np.random.default_rng(0))
     assert nl.result.completed
 
@@ -378,7 +379,7 @@ def test_states_that_are_not_outputs_are_kept():
     G = named_ss([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], [[1.0, 0.0], [0.0, 2.0]], np.zeros((2, 1)), 0,
                  inputs=["delta_c"], outputs=["theta", "q2"], states=["theta", "q"])
     K = named_ss([], [], [], [[4.0, -1.0]], 0, inputs=["e_theta", "q2"], outputs=["delta_c"])
-    res = S.simulate_linear(S.LoopModel(G, K), _scenario(references=(Reference("theta", (0.5,), (1.0,)),),
+    res = S.simulate_linear(LM.LoopModel(G, K), _scenario(references=(Reference("theta", (0.5,), (1.0,)),),
                                                              noise=NoiseSpec()))
     assert res.states.names == ("theta", "q") and res.outputs.names == ("theta", "q2")
     np.testing.assert_allclose(res.states["q"], res.outputs["q2"] / 2.0, atol=1e-14)

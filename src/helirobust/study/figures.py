@@ -273,8 +273,8 @@ def schedule_flights_figure(flights: Sequence[EnvelopeFlight], scenario: Scenari
     for f in flights:
         r = f.result
         tag = f.label if f.mass_delta == 0 else f"{f.label}, {f.mass_kg:.2f} kg"
-        if r.status.value != "completed":
-            tag += f" ({r.status.value} at {r.t[-1]:.1f} s)"
+        if r.status.value != "completed":   # on a second line: the figure legend keeps its width at any size
+            tag += f"\n({r.status.value} at {r.t[-1]:.1f} s)"
         traces.append(pl.Trace(tag, r.t, {"u": r.deviation("u"), "v": r.deviation("v"),
                                           "theta": np.asarray(r.states["theta"])}))
         if f.prediction is not None and f.mass_delta == 0 and r.status.value == "completed":
