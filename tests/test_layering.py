@@ -377,3 +377,37 @@ def test_undocumented_check_can_fail(tmp_path):
     doc = "| `heli/` | the helicopter: `trim` |"
     assert _undocumented(doc, tmp_path / "helirobust") == ([], ["heli.new_idea"])
     assert _undocumented("`trim` `new_idea`", tmp_path / "helirobust") == (["heli/"], ["heli"])
+
+
+# Modules that stay whole over the size limit by design (docs/architecture.md; the architecture review): the
+# figures and the HTML report.
+_LONG_BY_DESIGN = {"helirobust.plotting", "helirobust.report"}
+_LINE_LIMIT = 900
+
+
+def _long_modules_without_one_idea(paths: list[Path], src: Path = SRC) -> list[str]:
+    out = []
+    for p in paths:
+        text = p.read_text()
+        mod = _module_name(p, src)
+        if text.count("\n") <= _LINE_LIMIT or mod in _LONG_BY_DESIGN:
+            continue
+        doc = ast.get_docstring(ast.parse(text)) or ""
+        if "one idea" not in " ".join(doc.split()).lower():
+            out.append(f"{mod} ({text.count(chr(10))} lines)")
+    return out
+
+
+def test_long_modules_say_they_hold_one_idea():
+    """A module over about 900 lines holds one idea and says so in its docstring (or is split by idea)."""
+    bad = _long_modules_without_one_idea(MODULES)
+    assert not bad, f"modules over {_LINE_LIMIT} lines whose docstring does not say they hold one idea: {bad}"
+
+
+def test_long_module_check_can_fail(tmp_path):
+    pkg = tmp_path / "helirobust"
+    pkg.mkdir()
+    (pkg / "big.py").write_text('"""Two things."""\n' + "x = 1\n" * 950)
+    (pkg / "whole.py").write_text('"""A thing.\n\nOne idea, the thing, in sections."""\n' + "x = 1\n" * 950)
+    (pkg / "small.py").write_text('"""Two things."""\n')
+    assert _long_modules_without_one_idea(sorted(pkg.glob("*.py")), pkg) == ["helirobust.big (951 lines)"]
