@@ -44,7 +44,6 @@ def _files(args) -> dict[str, str | bytes]:
     """The exported files by name (text or bytes)."""
     import tempfile
 
-    from ..errors import InputError
     from ..heli.design import load_design
     from ..heli.design.code_render import render_c, render_python
     from ..heli.design.exchange import write_export
