@@ -315,10 +315,9 @@ def test_forward_flight_scenario_completes_at_every_mass(forward_criteria):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="known gap: the steps of forward-velocity-small that follow another "
-                                       "channel's step by 2-3 s end 11-14 % off (the v steps yaw the heading, "
-                                       "the u and z steps disturb each other)")
 def test_forward_flight_steps_end_within_ten_percent(forward_criteria):
+    """Every reference step of forward-velocity-small, the ones 2-3 s after another channel's step included (a
+    v step yaws the heading, a height step pulls the speed), ends within 10 % of its size at every mass."""
     for m in forward_criteria.masses:
         assert m.worst_step_error <= 0.10, (m.mass_fraction, m.tracking_errors)
 
@@ -339,7 +338,8 @@ def test_forward_flight_input_disk_margin(forward_criteria):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="known gap: alpha is 0.35 at the plant output (0.59 at the input)")
+@pytest.mark.xfail(strict=True, reason="known gap: alpha is about 0.32 at the plant output (0.58 at the input): "
+                                       "the INS speed, AHRS pitch and IMU pitch rate perturbed together")
 def test_forward_flight_output_disk_margin(forward_criteria):
     assert forward_criteria.disk_alpha_output >= 0.4
 
