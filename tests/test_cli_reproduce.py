@@ -3,8 +3,10 @@ with ``--quick`` into a temporary folder, its summary.json schema (docs/summary-
 
 from __future__ import annotations
 
+import html
 import json
 import math
+import re
 from pathlib import Path
 
 import pytest
@@ -258,3 +260,11 @@ def test_the_reproduced_report_loads_in_chromium(quick_run, tmp_path):
     assert not broken, f"images that did not load: {broken}"
     assert not result["errors"], f"page errors: {result['errors']}"
     assert not result["console"], f"console messages: {result['console']}"
+    # The claims table as the browser parsed it: a design column and both verdict columns, one row per claim.
+    dom = browser.chromium(tmp_path, (out / "report.html").as_uri(), "--dump-dom").stdout
+    table = dom[dom.index('<section id="claims"'):]
+    table = table[:table.index("</table>")]
+    heads = [html.unescape(re.sub(r"<[^>]+>", "", h))
+             for h in re.findall(r"<th scope=\"col\"[^>]*>(.*?)</th>", table)]
+    assert heads == ["claim", "design", "linear model", "nonlinear helicopter", "shown in"]
+    assert table.count("<tr>") == 1 + len(summary["claims"])

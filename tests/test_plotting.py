@@ -343,10 +343,50 @@ def test_reduction_marks_unstable_orders_and_bars_mark_missing():
     ax = fig.axes[0]
     (line,) = _lines_with_label(ax, "closed-loop norm")
     np.testing.assert_allclose(line.get_xdata(), [4, 6, 8])
-    texts = _legend_texts(ax)
+    texts = _legend_texts(fig)
     assert "unstable closed loop" in texts and "mu peak" in texts
+    # the unstable order is a cross in a strip of its own, not on the main panel's top spine
+    strip = fig.axes[1]
+    (cross,) = _lines_with_label(strip, "unstable closed loop")
+    np.testing.assert_allclose(cross.get_xdata(), [2])
+    assert not _lines_with_label(ax, "unstable closed loop")
     with pytest.raises(P.PlotError, match="integers"):
         P.plot_reduction([1.5, 2.0], {"a": [1.0, 2.0]}, ylabel="n")
+
+
+def test_reduction_keeps_two_coinciding_methods_apart_and_says_whose_orders_are_unstable():
+    orders = np.array([1, 2, 3, 4])
+    bal = np.array([np.inf, 2.0, 1.5, 1.0])
+    cop = np.array([np.inf, np.inf, 1.5015, 1.0])     # 0.1 % above balanced at order 3: the curves coincide
+    fig = P.plot_reduction(orders, {"norm (balanced)": bal, "norm (coprime)": cop}, ylabel="norm")
+    main, diff, strip = fig.axes
+    (b,) = _lines_with_label(main, "norm (balanced)")
+    (c,) = _lines_with_label(main, "norm (coprime)")
+    assert b.get_marker() != c.get_marker() and b.get_linestyle() != c.get_linestyle()
+    assert c.get_markerfacecolor() == "none"                 # open marker: the one below shows through
+    (d,) = [ln for ln in diff.get_lines() if "relative" in ln.get_label()]
+    # (1.5015 - 1.5) / 1.5 = 0.1 %, (1 - 1) / 1 = 0 %
+    np.testing.assert_allclose(d.get_xdata(), [3, 4])
+    np.testing.assert_allclose(d.get_ydata(), [0.1, 0.0], atol=1e-9)
+    rows = {t.get_text() for t in strip.get_yticklabels()}
+    assert rows == {"balanced", "coprime"}
+    (x,) = [ln for ln in strip.get_lines() if ln.get_color() == c.get_color()]
+    np.testing.assert_allclose(x.get_xdata(), [1, 2])        # coprime unstable at 1 and 2, balanced at 1 only
+
+
+def test_disk_margins_show_the_gain_and_phase_margins_each_alpha_guarantees():
+    # balanced disk, alpha = 0.7835 (translation H-inf): (2 + a)/(2 - a) = 2.288 -> +-7.19 dB,
+    # 2 atan(a / 2) = 42.8 deg (Seiler, Packard & Gahinet 2020, Eqs for sigma = 0); alpha = 2.5 -> any gain
+    fig = P.plot_disk_margins(["input", "output"], {"hinf": [0.7835, 2.5], "pid": [np.nan, 0.5]})
+    a_ax, g_ax, p_ax = fig.axes
+    gain_texts = [t.get_text() for t in g_ax.texts]
+    assert "±7.19" in gain_texts and "+∞ / −∞" in gain_texts
+    phase_texts = [t.get_text() for t in p_ax.texts]
+    assert "42.8°" in phase_texts and "n/a" in phase_texts
+    bars = [r for r in g_ax.patches if r.get_label() == "hinf" or r.get_height() > 0]
+    first = min(bars, key=lambda r: r.get_x())
+    assert first.get_y() == pytest.approx(-7.19, abs=0.01) and first.get_height() == pytest.approx(14.38, abs=0.02)
+    assert set(_legend_texts(fig)) == {"hinf", "pid"}
 
     fig = P.plot_bars(["theta", "phi"], {"H-inf": [5.0, 6.0], "PID": [np.nan, 9.0]}, ylabel="overshoot", unit="%",
                       reference_lines={"paper": 14.0})

@@ -20,7 +20,8 @@ def _flight(label: str, mass_delta: float, status: ExitStatus, t_end: float):
     t = np.linspace(0.0, t_end, 200)
     x = np.sin(t / 5.0)
     result = SimpleNamespace(status=status, t=t, deviation=lambda name: x, states={"theta": 0.1 * x},
-                             references=named(("u", "v"), np.column_stack([x, 0 * x])))
+                             references=named(("u", "v"), np.column_stack([x, 0 * x])),
+                             advance_ratio=0.1 + 0.06 * x)     # beyond the model's 0.15 where sin > 5/6
     prediction = {"t": t, "u": x, "v": 0 * x, "theta_abs": 0.1 * x}   # drawn for completed nominal flights
     return SimpleNamespace(label=label, mass_delta=mass_delta, mass_kg=8.2 * (1 + 0.2 * mass_delta),
                            result=result, prediction=prediction)
@@ -44,3 +45,6 @@ def test_flights_legend_fits_the_figure(width_in, tmp_path):
     assert extent.x0 >= box.x0 and extent.x1 <= box.x1 and extent.width <= 0.95 * box.width, (extent, box)
     assert "18 m/s point alone\n(diverged at 61.5 s)" in [t.get_text() for t in legend.get_texts()]
     assert "0 m/s point alone (linear)" in [t.get_text() for t in legend.get_texts()]
+    # the stretch after the stopped flight hatched, the advance ratio beyond the model's validity shaded
+    texts = [t.get_text() for t in legend.get_texts()]
+    assert "not flown: after a flight stopped" in texts and "a flight's advance ratio beyond the model's 0.15" in texts

@@ -82,6 +82,7 @@ __all__ = [
     "plot_pareto",
     "plot_reduction",
     "plot_bars",
+    "plot_disk_margins",
     "save_figure",
 ]
 
@@ -325,11 +326,15 @@ class TimeSpan:
         s.
     label : str
         Legend entry (spans of one label share one entry).
+    kind : {"validity", "stopped"}
+        ``"validity"``: filled in a light colour (one per label); ``"stopped"``: grey hatching, for the
+        stretch a run did not fly because it stopped early.
     """
 
     start: float
     end: float
     label: str
+    kind: str = "validity"
 
 
 @dataclass(frozen=True)
@@ -736,6 +741,7 @@ def plot_sigma_family(frequency, family, *, parameter=None, parameter_label: str
 # ----------------------------------------------------------------------------------------------------------
 
 _EVENT_KINDS = ("disturbance", "step", "generic")
+_SPAN_KINDS = ("validity", "stopped")
 _EVENT_STYLES = {"disturbance": (0, (1.2, 1.6)), "step": (0, (5, 2, 1, 2)), "generic": (0, (3, 2))}
 
 
@@ -833,16 +839,22 @@ def _finish_time_axes(fig: Figure, axes: Sequence[Axes], channels: Sequence[Chan
             if math.isfinite(v):
                 ax.axhline(v, color=_FAIL_COLOR, linestyle=(0, (5, 2)), linewidth=0.9, zorder=2.2,
                            label="actuator limit")
-    shades = ("#f2c9a8", "#c9d8f2", "#d9d9d9")
-    names = list(dict.fromkeys(sp.label for sp in spans))
-    for sp in spans:
+    shades = ("#f2c9a8", "#c9d8f2", "#d9d9d9", "#d8c9f2")
+    names = list(dict.fromkeys(sp.label for sp in spans if sp.kind == "validity"))
+    for i, sp in enumerate(spans):
+        _check_kind(f"spans[{i}].kind", sp.kind, _SPAN_KINDS)
         if not (math.isfinite(sp.start) and math.isfinite(sp.end) and sp.end > sp.start):
             raise PlotError("spans", f"a span needs finite start < end, got {sp.start!r} to {sp.end!r}")
         for ax in axes:
-            ax.axvspan(sp.start, sp.end, color=shades[names.index(sp.label) % len(shades)], alpha=0.45,
-                       linewidth=0, zorder=0.5, label=sp.label)
+            if sp.kind == "stopped":
+                ax.axvspan(sp.start, sp.end, facecolor="none", edgecolor="#8a8a8a", hatch="///", linewidth=0,
+                           zorder=0.6, label=sp.label)
+            else:
+                ax.axvspan(sp.start, sp.end, color=shades[names.index(sp.label) % len(shades)], alpha=0.45,
+                           linewidth=0, zorder=0.5, label=sp.label)
+    end = max([t[-1] for t in times] + [sp.end for sp in spans])
     for ax in axes:
-        ax.set_xlim(*(xlim or (min(t[0] for t in times), max(t[-1] for t in times))))
+        ax.set_xlim(*(xlim or (min(t[0] for t in times), end)))
     if title:
         fig.suptitle(title)
 
@@ -1449,8 +1461,12 @@ def plot_reduction(orders, series: Mapping[str, np.ndarray], *, ylabel: str, uni
                    height_in: float = 3.2) -> Figure:
     """Controller order against the closed-loop norm (and, optionally, a second metric such as mu).
 
-    Non-finite values (a reduced controller that does not stabilize the loop) are drawn as crosses on the top
-    edge and labelled "unstable".
+    Each series has its own colour, marker and line style (the first filled and solid, the next open, larger
+    and dashed), so that curves that coincide stay visible. With two series whose values are both finite at some
+    order, a panel below shows their relative difference in percent (two methods that agree to 0.1 % would
+    otherwise look like one line). Non-finite values (a reduced controller that does not stabilize the loop) are
+    drawn in a strip at the bottom, one row per series, as crosses in the series' colour: which orders are
+    unstable, and for which method.
 
     Parameters
     ----------
@@ -1474,6 +1490,7 @@ def plot_reduction(orders, series: Mapping[str, np.ndarray], *, ylabel: str, uni
         Log scale on the left axis.
     title : str, optional
     height_in : float
+        Height of the main panel's share (the difference panel and the strip add to it).
 
     Returns
     -------
@@ -1484,54 +1501,104 @@ def plot_reduction(orders, series: Mapping[str, np.ndarray], *, ylabel: str, uni
         raise PlotError("orders", "controller orders must be integers")
     if not series:
         raise PlotError("series", "nothing to plot: pass at least one series")
-    fig, ax = _single_axes(height_in)
+    data = {}
+    for name, vals in {**series, **(secondary or {})}.items():
+        field_name = "series" if name in series else "secondary"
+        v = _vector(f"{field_name}[{name!r}]", vals, finite=False)
+        if v.size != o.size:
+            raise PlotError(f"{field_name}[{name!r}]", f"has {v.size} values but orders has {o.size}")
+        data[name] = v
+    names = list(series)
+    both = (np.isfinite(data[names[0]]) & np.isfinite(data[names[1]]) & (data[names[0]] != 0)) \
+        if len(names) == 2 else np.zeros(o.size, dtype=bool)
+    unstable = [n for n in names if np.any(~np.isfinite(data[n]))]   # a secondary curve stops where they do
+    ratios = [3.0] + [1.1] * bool(both.any()) + [0.35 + 0.22 * len(unstable)] * bool(unstable)
+    fig = _new_figure(height_in * sum(ratios) / 3.0 + 0.4 * bool(len(ratios) > 1))
+    axes = list(fig.subplots(len(ratios), 1, sharex=True, squeeze=False, height_ratios=ratios)[:, 0])
+    ax = axes[0]
     markers = ("o", "s", "^", "D", "v")
+    styles = ("-", "--", ":", "-.")
+    color_of = {}
 
-    def draw(axis: Axes, data: Mapping[str, np.ndarray], offset: int, field_name: str, style: str):
-        for k, (name, vals) in enumerate(data.items()):
-            v = _vector(f"{field_name}[{name!r}]", vals, finite=False)
-            if v.size != o.size:
-                raise PlotError(f"{field_name}[{name!r}]", f"has {v.size} values but orders has {o.size}")
-            color = PALETTE[(offset + k) % len(PALETTE)]
+    def draw(axis: Axes, names_: Sequence[str], offset: int, base_style: str | None):
+        for k, name in enumerate(names_):
+            v, j = data[name], offset + k
+            color_of[name] = PALETTE[j % len(PALETTE)]
             fin = np.isfinite(v)
-            axis.plot(o[fin], v[fin], marker=markers[(offset + k) % len(markers)], linestyle=style, color=color,
-                      linewidth=1.3, label=name)
-            if np.any(~fin):
-                # A non-finite norm means the reduced controller does not stabilize: a cross on the top edge.
-                axis.plot(o[~fin], np.ones(int((~fin).sum())), marker="x", linestyle="none", color="black",
-                          markersize=7, markeredgewidth=1.6, transform=axis.get_xaxis_transform(), clip_on=False,
-                          label="unstable closed loop")
+            axis.plot(o[fin], v[fin], marker=markers[j % len(markers)], linestyle=base_style or styles[j % 4],
+                      color=color_of[name], linewidth=1.3 if j == 0 else 1.1, markersize=4.5 + 1.5 * (j > 0),
+                      markerfacecolor=color_of[name] if j == 0 else "none", markeredgewidth=1.1,
+                      zorder=3 + 0.1 * j, label=name)
 
-    draw(ax, series, 0, "series", "-")
+    draw(ax, names, 0, None)
     if logy:
         _log_grid(ax, x=False, y=True)
     if limit is not None:
-        ax.axhline(limit, color="black", linestyle="--", linewidth=1.1, label=limit_label)
-    if full_order is not None:
-        ax.axvline(full_order, color="#555555", linestyle=":", linewidth=1.0, label=f"full order ({full_order})")
-    if chosen_order is not None:
-        ax.axvspan(chosen_order - 0.4, chosen_order + 0.4, color=PALETTE[2], alpha=0.15, linewidth=0,
-                   label=f"lowest order meeting all specs ({chosen_order})")
+        ax.axhline(limit, color="black", linestyle="--", linewidth=1.0, label=limit_label, zorder=2)
+    for a in axes:
+        if full_order is not None:
+            a.axvline(full_order, color="#555555", linestyle=":", linewidth=1.0,
+                      label=f"full order ({full_order})" if a is ax else "_")
+        if chosen_order is not None:
+            a.axvspan(chosen_order - 0.4, chosen_order + 0.4, color=PALETTE[2], alpha=0.15, linewidth=0,
+                      label=f"lowest order meeting all specs ({chosen_order})" if a is ax else "_")
     ax2 = None
     if secondary:
         ax2 = ax.twinx()
         ax2.grid(False)
         ax.tick_params(axis="y", right=False)
         ax2.tick_params(axis="y", left=False, right=True)
-        draw(ax2, secondary, len(series), "secondary", "--")
+        draw(ax2, list(secondary), len(series), "--")
         ax2.set_ylabel(secondary_label)
-    ax.set_xlabel("controller order")
     ax.set_ylabel(_axis_label(ylabel, unit))
-    ax.set_xticks(np.unique(o))
-    ax.set_xlim(o.min() - 0.6, o.max() + 0.6)
+    ax.margins(y=0.08)
+    k = 1
+    if both.any():
+        d = axes[k]
+        a0, a1 = data[names[0]], data[names[1]]
+        rel = 100.0 * (a1[both] - a0[both]) / np.abs(a0[both])
+        d.axhline(0.0, color="#555555", linewidth=0.8, zorder=2)
+        d.plot(o[both], rel, marker="D", linestyle="-", color="#444444", linewidth=1.0, markersize=3.5, zorder=3,
+               label=f"{_short(names[1])} minus {_short(names[0])}, relative to {_short(names[0])}")
+        d.set_ylabel("difference (%)")
+        top = float(np.max(np.abs(rel))) if rel.size else 0.0
+        d.set_ylim(-1.15 * top - 1e-3, 1.15 * top + 1e-3)
+        k += 1
+    if unstable:
+        st = axes[k]
+        for row, name in enumerate(unstable):
+            bad = ~np.isfinite(data[name])
+            st.plot(o[bad], np.full(int(bad.sum()), row), marker="x", linestyle="none", color=color_of[name],
+                    markersize=6.5, markeredgewidth=1.6, label="unstable closed loop" if row == 0 else "_")
+        st.set_yticks(range(len(unstable)), [_short(n) for n in unstable])
+        st.set_ylim(len(unstable) - 0.4, -0.6)
+        st.tick_params(axis="y", length=0)
+        st.grid(False, axis="y")
+        st.set_ylabel("unstable", rotation=0, ha="right", va="center")
+    axes[-1].set_xlabel("controller order")
+    axes[-1].set_xticks(np.unique(o))
+    for a in axes:
+        a.set_xlim(o.min() - 0.6, o.max() + 0.6)
     if title:
-        ax.set_title(title)
-    h, lab = ax.get_legend_handles_labels()
-    if ax2 is not None:
-        h2, lab2 = ax2.get_legend_handles_labels()
-        h, lab = h + h2, lab + lab2
-    _legend(ax, h, lab, loc="best")
+        fig.suptitle(title)
+    handles, labels = [], []
+    for a in axes + ([ax2] if ax2 is not None else []):
+        h, lab = a.get_legend_handles_labels()
+        handles, labels = handles + h, labels + lab
+    if unstable:   # the crosses' colour says the series; the legend shows a neutral one
+        handles = [Line2D([], [], marker="x", linestyle="none", color="#333333", markersize=6.5,
+                          markeredgewidth=1.6) if lab == "unstable closed loop" else h
+                   for h, lab in zip(handles, labels)]
+    uniq = [lab for i, lab in enumerate(labels) if lab and not lab.startswith("_") and lab not in labels[:i]]
+    _legend(fig, handles, labels, loc="outside lower center",
+            ncol=_legend_columns(uniq, float(fig.get_size_inches()[0]), 3))
     return fig
+
+
+def _short(name: str) -> str:
+    """A series name's part in parentheses (``"H-inf norm (balanced)"`` -> ``"balanced"``), else the name."""
+    m = re.search(r"\(([^()]*)\)\s*$", name)
+    return m.group(1) if m else name
 
 
 @_styled
@@ -1559,34 +1626,124 @@ def plot_bars(categories: Sequence[str], series: Mapping[str, np.ndarray], *, yl
     -------
     matplotlib.figure.Figure
     """
+    cats, data = _bar_series(categories, series)
+    fig, ax = _single_axes(height_in)
+    _grouped_bars(ax, cats, data, (lambda v: f"{v:.3g}") if value_labels else None)
+    for i, (lab, val) in enumerate((reference_lines or {}).items()):
+        ax.axhline(val, color="black", linestyle=("--", ":", "-.")[i % 3], linewidth=1.1, label=lab, zorder=4)
+    ax.set_ylabel(_axis_label(ylabel, unit))
+    _title_and_legend(ax, title, "best")
+    return fig
+
+
+def _bar_series(categories: Sequence[str], series: Mapping[str, np.ndarray]) -> tuple[list[str], dict]:
+    """The checked categories and series (one value per category each) of a grouped bar chart."""
     cats = list(categories)
     if not cats:
         raise PlotError("categories", "nothing to plot: pass at least one category")
     if not series:
         raise PlotError("series", "nothing to plot: pass at least one series")
-    fig, ax = _single_axes(height_in)
-    n = len(series)
-    width = 0.8 / n
-    x = np.arange(len(cats))
-    for k, (name, vals) in enumerate(series.items()):
+    data = {}
+    for name, vals in series.items():
         v = _vector(f"series[{name!r}]", vals, finite=False)
         if v.size != len(cats):
             raise PlotError(f"series[{name!r}]", f"has {v.size} values but there are {len(cats)} categories")
+        data[name] = v
+    return cats, data
+
+
+def _grouped_bars(ax: Axes, cats: Sequence[str], data: Mapping[str, np.ndarray], label: Callable | None,
+                  bottom: Mapping[str, np.ndarray] | None = None, texts: Mapping[str, Sequence[str]] | None = None,
+                  fontsize: float = 7.0) -> None:
+    """One bar per category and series (from ``bottom``, default 0, to the value); a non-finite value is "n/a"
+    without a bar; each bar labelled ``label(value)`` or by ``texts[series][category]``."""
+    width = 0.8 / len(data)
+    x = np.arange(len(cats))
+    for k, (name, v) in enumerate(data.items()):
         pos = x - 0.4 + width * (k + 0.5)
-        fin = np.isfinite(v)
-        bars = ax.bar(pos[fin], v[fin], width=width * 0.92, color=PALETTE[k % len(PALETTE)], label=name, zorder=3)
-        if value_labels:
-            ax.bar_label(bars, labels=[f"{float(b):.3g}" for b in v[fin]], fontsize=7, padding=1.5)
+        b = np.zeros(v.size) if bottom is None else np.asarray(bottom[name], dtype=float)
+        fin = np.isfinite(v) & np.isfinite(b)
+        bars = ax.bar(pos[fin], v[fin] - b[fin], bottom=b[fin], width=width * 0.92, color=PALETTE[k % len(PALETTE)],
+                      label=name, zorder=3)
+        if texts is not None:
+            ax.bar_label(bars, labels=[t for t, f in zip(texts[name], fin) if f], fontsize=fontsize, padding=1.5)
+        elif label is not None:
+            ax.bar_label(bars, labels=[label(float(val)) for val in v[fin]], fontsize=fontsize, padding=1.5)
         for p in pos[~fin]:
-            ax.text(p, 0, "n/a", ha="center", va="bottom", fontsize=7, color="#666666")
-    for i, (lab, val) in enumerate((reference_lines or {}).items()):
-        ax.axhline(val, color="black", linestyle=("--", ":", "-.")[i % 3], linewidth=1.1, label=lab, zorder=4)
+            ax.text(p, 0, "n/a", ha="center", va="bottom", fontsize=fontsize, color="#666666")
     ax.set_xticks(x, [tex_symbol(c) for c in cats])
     ax.tick_params(axis="x", length=0, top=False)
-    ax.set_ylabel(_axis_label(ylabel, unit))
     ax.grid(False, axis="x")
     ax.margins(y=0.12)
-    _title_and_legend(ax, title, "best")
+
+
+@_styled
+def plot_disk_margins(categories: Sequence[str], alpha: Mapping[str, np.ndarray], *, skew: float = 0.0,
+                      title: str | None = None, height_in: float = 5.0) -> Figure:
+    """Disk margins as bars, above the gain and phase margins each one guarantees.
+
+    Three panels, one above the other (so that they keep their labels in a single journal column): the disk
+    size ``alpha``; the gain margin it implies, a bar from the lower to the upper gain change in dB (both
+    sides: the loop stays stable for any gain in that range); and the phase margin in degrees
+    (:func:`helirobust.robust.margins.disk_margin_from_alpha`: for the balanced disk, ``skew = 0``,
+    ``[(2 - alpha)/(2 + alpha), (2 + alpha)/(2 - alpha)]`` and ``2 atan(alpha/2)``; Seiler, Packard & Gahinet
+    2020). These are the numbers MATLAB's ``diskmargin`` reports as ``GainMargin`` and ``PhaseMargin``. An
+    upper gain margin that is infinite (``alpha >= 2`` for ``skew = 0``) is drawn to the top of the panel and
+    labelled so.
+
+    Parameters
+    ----------
+    categories : sequence of str
+        Groups along each panel's x axis (e.g. ``"plant input"``, ``"plant output"``).
+    alpha : mapping of str to ndarray, shape (len(categories),)
+        Disk margin of each series (e.g. one per controller) at each category; non-finite: "n/a".
+    skew : float
+        Skew of the disks (0: balanced).
+    title : str, optional
+    height_in : float
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from .robust.margins import disk_margin_from_alpha
+
+    cats, data = _bar_series(categories, alpha)
+    lo, hi, pm, txt = {}, {}, {}, {}
+    for name, v in data.items():
+        dm = [disk_margin_from_alpha(a, skew) if np.isfinite(a) and a >= 0 else None for a in v]
+        lo[name] = np.array([d.gain_margin_low_db if d else np.nan for d in dm])
+        hi[name] = np.array([d.gain_margin_high_db if d else np.nan for d in dm])
+        pm[name] = np.array([d.phase_margin_deg if d else np.nan for d in dm])
+    finite_hi = np.concatenate([h[np.isfinite(h)] for h in hi.values()] + [np.zeros(1)])
+    finite_lo = np.concatenate([x[np.isfinite(x)] for x in lo.values()] + [np.zeros(1)])
+    top = 1.15 * max(float(finite_hi.max()), 1.0)         # where an infinite margin's bar ends
+    bottom = 1.15 * min(float(finite_lo.min()), -1.0)
+    for name in data:
+        inf_hi, inf_lo = np.isposinf(hi[name]), np.isneginf(lo[name])
+        txt[name] = [("+∞" if ih else f"+{h:.3g}") + " / " + ("−∞" if il else f"−{-l:.3g}")
+                     if ih or il or abs(h + l) > 0.005 * max(abs(h), 1.0) else f"±{h:.3g}"
+                     for h, l, ih, il in zip(hi[name], lo[name], inf_hi, inf_lo)]
+        hi[name] = np.where(inf_hi, top, hi[name])
+        lo[name] = np.where(inf_lo, bottom, lo[name])
+    fig = _new_figure(height_in)
+    axes = fig.subplots(3, 1, sharex=True)
+    for ax in axes[:-1]:
+        ax.tick_params(axis="x", labelbottom=False)
+    _grouped_bars(axes[0], cats, data, lambda a: f"{a:.3g}")
+    axes[0].set_ylabel("disk margin α")
+    _grouped_bars(axes[1], cats, hi, None, bottom=lo, texts=txt, fontsize=6.5)
+    axes[1].axhline(0.0, color="#555555", linewidth=0.8, zorder=2)
+    axes[1].set_ylabel("gain margin (dB)")
+    axes[1].set_ylim(1.05 * bottom, 1.15 * top)
+    _grouped_bars(axes[2], cats, pm, lambda p: f"{p:.3g}°")
+    axes[2].set_ylabel("phase margin (°)")
+    axes[2].set_ylim(0.0, min(180.0, 1.2 * max([float(np.nanmax(p)) for p in pm.values()
+                                                 if np.isfinite(p).any()] + [10.0])))
+    if title:
+        fig.suptitle(title)
+    h, lab = axes[0].get_legend_handles_labels()
+    _legend(fig, h, lab, loc="outside lower center", ncol=_legend_columns(lab, float(fig.get_size_inches()[0]), 5))
     return fig
 
 

@@ -224,9 +224,11 @@ def _draw_figures(s: dict, folder: Path) -> list[Path]:
     def arr(values):
         return np.array([np.nan if v is None else v for v in values], dtype=float)
 
-    fig = plotting.plot_bars(["input", "output"], {n: arr([cmp_["disk_margin_input"][i], cmp_["disk_margin_output"][i]])
-                                                   for i, n in enumerate(names)},
-                             ylabel="multiloop disk margin alpha", title=f"{s['design']}: disk margins")
+    fig = plotting.plot_disk_margins(["input", "output"],
+                                     {n: arr([cmp_["disk_margin_input"][i], cmp_["disk_margin_output"][i]])
+                                      for i, n in enumerate(names)}, skew=float(s["margins"].get("skew", 0.0)),
+                                     title=f"{s['design']}: multiloop disk margins and the gain and phase margins "
+                                           "they guarantee")
     written += plotting.save_figure(fig, folder / "comparison_disk_margins")
     fig = plotting.plot_bars(cmp_["channels"], {n: arr(cmp_["rise_time_s"][n]) for n in names}, ylabel="rise time",
                              unit="s", title=f"{s['design']}: unit-step rise time (10-90 %)")

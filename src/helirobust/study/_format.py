@@ -10,7 +10,7 @@ from scipy.signal import find_peaks
 
 from ..heli.signals import UNITS
 
-__all__ = ["db", "finite", "fmt", "peaks", "modes", "unit"]
+__all__ = ["db", "disk_text", "finite", "fmt", "peaks", "modes", "unit"]
 
 
 def db(x) -> np.ndarray:
@@ -46,6 +46,21 @@ def fmt(x, digits: int = 3, unit: str = "") -> str:
         text = f"{mant}×10{str(int(exp)).translate(_SUPERSCRIPT)}"
     text = text.replace("-", "−")
     return f"{text} {unit}".rstrip() if unit else text
+
+
+def disk_text(alpha, skew: float = 0.0) -> str:
+    """A disk margin with the gain and phase margins it guarantees, as MATLAB's ``diskmargin`` states them:
+    ``"1.09 (±10.6 dB, 57°)"``; both gain sides when they differ (``"−4 / +6 dB"``), an em dash when missing
+    (:func:`helirobust.robust.margins.disk_margin_from_alpha`)."""
+    from ..robust.margins import disk_margin_from_alpha
+
+    if alpha is None or not math.isfinite(float(alpha)) or float(alpha) < 0:
+        return fmt(alpha)
+    d = disk_margin_from_alpha(float(alpha), float(skew))
+    lo, hi = d.gain_margin_low_db, d.gain_margin_high_db
+    gain = (f"±{fmt(hi)}" if math.isfinite(hi) and abs(hi + lo) <= 0.005 * max(abs(hi), 1.0)
+            else f"{fmt(lo)} / +{fmt(hi)}")
+    return f"{fmt(alpha)} ({gain} dB, {fmt(d.phase_margin_deg)}°)"
 
 
 def peaks(omega: np.ndarray, gain_db: np.ndarray, prominence_db: float) -> list[tuple[float, float, float]]:

@@ -33,7 +33,8 @@ from . import claims, figures
 from ._format import fmt
 from .context import FigureFile, FlightOutcome
 from .runner import created_timestamp, package_versions, stage_rng
-from .sections import condition_checks, physical_interval_table, robustness_rows, tip_speed, to_claim, weights_text
+from .sections import (condition_checks, margin_rows, physical_interval_table, robustness_rows, tip_speed, to_claim,
+                       weights_text)
 from .stages import departures, scenario_metrics, step_metrics_by_channel
 
 __all__ = ["write_design_report"]
@@ -157,13 +158,8 @@ def _section_flight(name: str, loaded, figs: _Figures, seed: int) -> Section:
 
 def _section_analysis(path: Path) -> Section:
     s = json.loads(path.read_text(encoding="utf-8"))
-    w = s["margins"]["worst"]
     rows = (("μ peak, upper / lower bound", f"{fmt(s['mu']['peak_upper'])} / {fmt(s['mu']['peak_lower'])}"),
-            *robustness_rows(s),
-            ("multiloop disk margin α at the input / output",
-             f"{fmt(w['input']['multiloop_alpha'])} / {fmt(w['output']['multiloop_alpha'])}"),
-            ("classical gain / phase margin, worst loop",
-             f"{fmt(w['input']['gain_margin_db_min'])} dB / {fmt(w['input']['phase_margin_deg_min'])}°"))
+            *robustness_rows(s), *margin_rows(s))
     phys = physical_interval_table(s, "design's")
     return Section("Robustness", (Table(f"Headline numbers of `{path.name}` (helirobust analyze).",
                                         ("quantity", "value"), rows),) + (() if phys is None else (phys,)),

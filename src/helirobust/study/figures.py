@@ -27,9 +27,9 @@ if TYPE_CHECKING:
     from ..robust.conditions import ConditionReport
     from .paper import PaperStepMetrics
 
-__all__ = ["validity_spans", "nominal_sigma_figure", "sigma_family_figure", "sigma_condition_figure",
-           "controller_figure", "family_figure", "step_figure", "history_figure", "runs_figure", "analysis_figures",
-           "schedule_points_figure", "schedule_flights_figure"]
+__all__ = ["validity_spans", "stop_span", "run_spans", "nominal_sigma_figure", "sigma_family_figure",
+           "sigma_condition_figure", "controller_figure", "family_figure", "step_figure", "history_figure",
+           "runs_figure", "analysis_figures", "schedule_points_figure", "schedule_flights_figure"]
 
 
 def _channel(name: str, absolute: bool = False, airframe: Airframe | None = None,
@@ -47,33 +47,58 @@ def _channel(name: str, absolute: bool = False, airframe: Airframe | None = None
     return pl.Channel(name, UNITS.get(name, ""), description=desc + suffix, limits=limits)
 
 
+def _mask_spans(t: np.ndarray, outside: np.ndarray, label: str) -> list[pl.TimeSpan]:
+    """The runs of ``True`` in ``outside`` (one per sample of ``t``) as shaded spans."""
+    spans, k = [], 0
+    while k < t.size:
+        if not outside[k]:
+            k += 1
+            continue
+        j = k
+        while j + 1 < t.size and outside[j + 1]:
+            j += 1
+        spans.append(pl.TimeSpan(float(t[k]), float(t[j] if j > k else t[min(k + 1, t.size - 1)]), label))
+        k = j + 1
+    return [sp for sp in spans if sp.end > sp.start]
+
+
 def validity_spans(result: ClosedLoopResult, airframe: Airframe | None, label: str) -> tuple[pl.TimeSpan, ...]:
-    """The stretches of a run outside the helicopter model's validity, as the claims judge it: an attitude
-    deviation beyond the linearization's small-angle range :data:`helirobust.heli.linearize.SMALL_ANGLE_RAD`,
-    or an advance ratio beyond :data:`helirobust.heli.trim.MU_VALIDITY` (the rotor model [G15]) from the run's
-    absolute velocity (trim plus deviation)."""
+    """The stretches of a run outside the helicopter model's validity, as the claims judge it: an advance ratio
+    beyond :data:`helirobust.heli.trim.MU_VALIDITY` (the rotor model [G15]) from the run's absolute velocity
+    (trim plus deviation), and, for a linear run, an attitude deviation beyond the linearization's small-angle
+    range :data:`helirobust.heli.linearize.SMALL_ANGLE_RAD` (the 6-DOF model has no such limit)."""
     t = np.asarray(result.t)
     out = np.zeros(t.size, dtype=bool)
-    for ang in ("phi", "theta"):
-        if ang in result.outputs:
-            out |= np.abs(np.asarray(result.outputs[ang])) > SMALL_ANGLE_RAD
+    if getattr(result, "kind", "linear") != "nonlinear":
+        for ang in ("phi", "theta"):
+            if ang in result.outputs:
+                out |= np.abs(np.asarray(result.outputs[ang])) > SMALL_ANGLE_RAD
     if airframe is not None and airframe.kind == "nonlinear":
         vel = [np.asarray(result.outputs[c]) + result.trim_states.get(c, 0.0) for c in ("u", "v", "w")
                if c in result.outputs]
         if vel:
             tip = airframe.main_rotor.Omega * airframe.main_rotor.R
             out |= np.sqrt(sum(v * v for v in vel)) / tip > MU_VALIDITY
-    spans, k = [], 0
-    while k < t.size:
-        if not out[k]:
-            k += 1
-            continue
-        j = k
-        while j + 1 < t.size and out[j + 1]:
-            j += 1
-        spans.append(pl.TimeSpan(float(t[k]), float(t[j] if j > k else t[min(k + 1, t.size - 1)]), label))
-        k = j + 1
-    return tuple(sp for sp in spans if sp.end > sp.start)
+    return tuple(_mask_spans(t, out, label))
+
+
+def stop_span(label: str, t_stop: float, status: str, end_s: float) -> tuple[pl.TimeSpan, ...]:
+    """A flight that stopped at ``t_stop`` (s) with exit ``status`` before the figure's end ``end_s`` (s): the
+    stretch it did not fly, hatched (none when it flew to the end)."""
+    if not (math.isfinite(t_stop) and end_s > t_stop):
+        return ()
+    why = status.replace("_", " ").replace("left validity", "left the model's validity")
+    return (pl.TimeSpan(float(t_stop), float(end_s), f"{label}: stopped at {t_stop:.2f} s ({why})", "stopped"),)
+
+
+def run_spans(label: str, result: ClosedLoopResult, airframe: Airframe | None, end_s: float
+              ) -> tuple[pl.TimeSpan, ...]:
+    """Where a run is outside the model's validity (:func:`validity_spans`) and, for a run that stopped early,
+    the stretch after its stop up to ``end_s`` (:func:`stop_span`)."""
+    spans = validity_spans(result, airframe, f"{label} run outside the model's validity")
+    if result.status.value != "completed":
+        spans += stop_span(label, float(result.t[-1]), result.status.value, end_s)
+    return spans
 
 
 def _events(scenario: Scenario) -> tuple[pl.TimeEvent, ...]:
@@ -188,22 +213,23 @@ def step_figure(steps: StepResponses, metrics: Mapping[str, Mapping[str, float]]
 def history_figure(cmp: LinearNonlinearComparison, channels: Sequence[str], scenario: Scenario, title: str = "",
                    inputs: bool = False, airframe: Airframe | None = None) -> pl.Figure:
     """A time-history figure: the linear prediction and the nonlinear flight overlaid (:func:`runs_figure`)."""
-    nl = cmp.nonlinear
-    nl_label = "nonlinear" + ("" if nl.completed else f" (stops at {nl.t[-1]:.2f} s)")
-    return runs_figure((("linear", cmp.linear), (nl_label, nl)), channels, scenario, title=title, inputs=inputs,
-                       airframe=airframe)
+    return runs_figure((("linear", cmp.linear), ("nonlinear", cmp.nonlinear)), channels, scenario, title=title,
+                       inputs=inputs, airframe=airframe)
 
 
 def runs_figure(runs: Sequence[tuple[str, ClosedLoopResult]], channels: Sequence[str], scenario: Scenario, *,
                 title: str = "", inputs: bool = False, airframe: Airframe | None = None) -> pl.Figure:
     """Runs of one scenario overlaid (``(label, result)``, the first one's references drawn): the tracked
-    outputs (and with ``inputs`` the applied inputs), the actuator limits on the inputs (with ``airframe``), and
-    the stretches where the first run is outside the model's validity shaded (:func:`validity_spans`)."""
+    outputs (and with ``inputs`` the applied inputs), the actuator limits on the inputs (with ``airframe``), the
+    stretches where the first run or a nonlinear run is outside the model's validity shaded, and the stretch
+    after a run that stopped early hatched (:func:`run_spans`)."""
     absolute = bool(scenario.references_absolute)
     first = runs[0][1]
     names = tuple(channels) + (tuple(first.applied_inputs.names) if inputs else ())
     traces = [pl.Trace(label, r.t, {n: _signal(r, n, absolute) for n in names}) for label, r in runs]
-    spans = validity_spans(first, airframe, f"{runs[0][0]} run outside the model's validity")
+    end = max([float(scenario.duration_s)] + [float(r.t[-1]) for _, r in runs])
+    spans = tuple(sp for k, (label, r) in enumerate(runs) if k == 0 or r.kind == "nonlinear"
+                  for sp in run_spans(label, r, airframe, end))
     return pl.plot_time_histories([_channel(n, absolute, airframe, first.trim_inputs) for n in names], traces,
                                   reference=_reference_trace(first, names, absolute), events=_events(scenario),
                                   title=title, ncols=2 if len(names) > 2 else 1, spans=spans)
@@ -215,9 +241,9 @@ def _array(values: Sequence[float | None]) -> np.ndarray:
 
 
 def analysis_figures(name: str, s: Mapping) -> dict[str, tuple[str, pl.Figure]]:
-    """The mu sweep, the reduction table and the disk margins of H-infinity against the baselines, from an
-    analysis.json content ``s``: ``{key: (file stem, figure)}`` for ``"mu"`` and ``"reduction"`` (when there is
-    something to draw) and ``"comparison"``."""
+    """The mu sweep, the reduction table and the multiloop disk margins (with the gain and phase margins they
+    guarantee) of H-infinity against the baselines, from an analysis.json content ``s``: ``{key: (file stem,
+    figure)}`` for ``"mu"`` and ``"reduction"`` (when there is something to draw) and ``"comparison"``."""
     fd, figs = s["figures"], {}
     mu = fd["mu"]
     if mu["frequency_rad_s"]:
@@ -236,11 +262,10 @@ def analysis_figures(name: str, s: Mapping) -> dict[str, tuple[str, pl.Figure]]:
             np.array(orders), series, ylabel="closed-loop H∞ norm", full_order=red["full_order"],
             limit=red["norm_limit"], limit_label="spec: full order + 5 %", chosen_order=red["lowest_order"]))
     cmp_ = fd["comparison"]
-    figs["comparison"] = (f"analysis_{name}_disk_margins", pl.plot_bars(
+    figs["comparison"] = (f"analysis_{name}_disk_margins", pl.plot_disk_margins(
         ["plant input", "plant output"],
         {n: _array([cmp_["disk_margin_input"][i], cmp_["disk_margin_output"][i]])
-         for i, n in enumerate(cmp_["controllers"])},
-        ylabel="multiloop disk margin α"))
+         for i, n in enumerate(cmp_["controllers"])}, skew=float(s["margins"].get("skew", 0.0))))
     return figs
 
 
@@ -268,13 +293,20 @@ def schedule_points_figure(res: ScheduleResult):
 def schedule_flights_figure(flights: Sequence[EnvelopeFlight], scenario: Scenario):
     """The envelope flights: u against its reference, v, and pitch attitude, one trace per controller and mass,
     and beside each completed nominal-mass flight its frozen-point linear prediction (the report's table has
-    the prediction of every flight)."""
-    traces = []
+    the prediction of every flight); where a flight's advance ratio passes the rotor model's
+    :data:`~helirobust.heli.trim.MU_VALIDITY` shaded, and after a flight that stopped early hatched."""
+    traces, spans = [], []
+    end = max([float(scenario.duration_s)] + [float(f.result.t[-1]) for f in flights])
     for f in flights:
         r = f.result
         tag = f.label if f.mass_delta == 0 else f"{f.label}, {f.mass_kg:.2f} kg"
+        mu = np.asarray(r.advance_ratio, dtype=float)
+        spans += _mask_spans(np.asarray(r.t), np.nan_to_num(mu) > MU_VALIDITY,
+                             f"a flight's advance ratio beyond the model's {MU_VALIDITY:g}")
         if r.status.value != "completed":   # on a second line: the figure legend keeps its width at any size
             tag += f"\n({r.status.value} at {r.t[-1]:.1f} s)"
+            if end > r.t[-1]:
+                spans.append(pl.TimeSpan(float(r.t[-1]), end, "not flown: after a flight stopped", "stopped"))
         traces.append(pl.Trace(tag, r.t, {"u": r.deviation("u"), "v": r.deviation("v"),
                                           "theta": np.asarray(r.states["theta"])}))
         if f.prediction is not None and f.mass_delta == 0 and r.status.value == "completed":
@@ -284,5 +316,5 @@ def schedule_flights_figure(flights: Sequence[EnvelopeFlight], scenario: Scenari
     ref = flights[0].result
     reference = pl.Trace("reference", ref.t, {ch: ref.references[ch] for ch in ref.references.names})
     return pl.plot_time_histories([_channel("u", True), _channel("v", True), _channel("theta", True)], traces,
-                                  reference=reference, events=_events(scenario),
+                                  reference=reference, events=_events(scenario), spans=tuple(spans),
                                   title=f"Scenario '{scenario.name}' on the nonlinear helicopter")

@@ -30,8 +30,9 @@ from ..heli.scenarios import Disturbance, NoiseSpec, Scenario, load_scenario
 from ..robust.freqresp import default_grid
 from ..robust.margins import multiloop_disk_margin
 from ..report import Check, CheckList, Figure, Prose, Section, Table
+from ._format import disk_text
 from .context import FigureFile, RunContext
-from .figures import _channel, _events
+from .figures import _channel, _events, run_spans, stop_span
 from .paper import SCENARIOS
 from .stages import _design_config
 
@@ -86,27 +87,31 @@ def _disturbance_figure(loops: dict, flight: str) -> pl.Figure:
     """Pitch after the longitudinal and roll after the lateral cyclic step, each design at its own trim."""
     n = int(round(_STEP_FLIGHT_S / 0.01)) + 1
     t = np.arange(n) * 0.01
-    traces = []
+    traces, spans = [], []
     for label, loop in loops.items():
         c = simulate_nonlinear_design(loop, _cyclic_step(flight, "delta_c"), noise=False)
         a = simulate_nonlinear_design(loop, _cyclic_step(flight, "delta_a"), noise=False)
-        tag = label + "".join(f" ({r.raw.status.value} at {r.raw.t[-1]:.1f} s after the {ch} step)"
-                              for ch, r in (("delta_c", c), ("delta_a", a)) if r.raw.status.value != "completed")
-        traces.append(pl.Trace(tag, t, {"theta": _padded(c, "theta", n), "phi": _padded(a, "phi", n)}))
+        for ch, r in (("delta_c", c), ("delta_a", a)):
+            if r.raw.status.value != "completed":
+                spans += stop_span(f"{label} after the {ch} step", float(r.raw.t[-1]), r.raw.status.value,
+                                   float(t[-1]))
+        traces.append(pl.Trace(label, t, {"theta": _padded(c, "theta", n), "phi": _padded(a, "phi", n)}))
     lim = pl.Trace("limit", t, {"theta": np.full(n, LIMITS["disturbance_peak_rad"]),
                                 "phi": np.full(n, LIMITS["disturbance_peak_rad"])})
     return pl.plot_time_histories([_channel("theta"), _channel("phi")], traces, reference=lim,
                                   events=(pl.TimeEvent(_STEP_AT_S, "input disturbance", "disturbance"),),
-                                  title=f"{_STEP_RAD:g} rad cyclic steps, nonlinear helicopter")
+                                  spans=tuple(spans), title=f"{_STEP_RAD:g} rad cyclic steps, nonlinear helicopter")
 
 
 def _tracking_figure(loop, scenario: Scenario, rng) -> pl.Figure:
     run = simulate_nonlinear_design(loop, scenario, rng).result
     tracked = tuple(loop.tracked)
-    tr = pl.Trace(f"{loop.name} ({run.status.value})", run.t, {ch: np.asarray(run.outputs[ch]) for ch in tracked})
+    tr = pl.Trace(loop.name, run.t, {ch: np.asarray(run.outputs[ch]) for ch in tracked})
     ref = pl.Trace("reference", run.t, {ch: np.asarray(run.references[ch]) for ch in tracked})
+    spans = run_spans(loop.name, run, loop.airframe, float(scenario.duration_s))
     return pl.plot_time_histories([_channel(ch) for ch in tracked], [tr], reference=ref, events=_events(scenario),
-                                  ncols=2, title=f"'{scenario.name}' on the nonlinear helicopter, nominal mass")
+                                  ncols=2, spans=spans,
+                                  title=f"'{scenario.name}' on the nonlinear helicopter, nominal mass")
 
 
 def _criteria(design, scenario: Scenario, seed: int, masses=MASS_FRACTIONS) -> FlightCriteria:
@@ -201,8 +206,10 @@ def _rows(flight: FlightCriteria, paper: FlightCriteria) -> tuple:
         row(f"with the delay: worst step end error, % ({pct * L['step_error']:g})", "step_delayed", pct),
         row(f"smallest loop-at-a-time gain margin at the plant input, dB ({L['gain_margin_db']:g})", "gm"),
         row(f"smallest loop-at-a-time phase margin at the plant input, ° ({L['phase_margin_deg']:g})", "pm"),
-        ("multiloop disk margin α at the plant input (0.4)", flight.disk_alpha_input, paper.disk_alpha_input),
-        ("multiloop disk margin α at the plant output (0.4)", flight.disk_alpha_output, paper.disk_alpha_output),
+        ("multiloop disk margin α at the plant input (0.4), with the gain and phase margin it guarantees",
+         disk_text(flight.disk_alpha_input), disk_text(paper.disk_alpha_input)),
+        ("multiloop disk margin α at the plant output (0.4), the same", disk_text(flight.disk_alpha_output),
+         disk_text(paper.disk_alpha_output)),
         (f"linear loop stable with a {1000 * flight.delay_s:g} ms delay on every measurement", flight.delay_stable,
          paper.delay_stable),
     )

@@ -15,7 +15,7 @@ from ..heli.trim import MU_VALIDITY
 from ..report import (Cell, Check, CheckList, Claim, Figure, Finding, Prose, Provenance, ReportContent, Section, Status,
                       Table, render_report)
 from . import claims
-from ._format import finite, fmt, modes, unit
+from ._format import disk_text, finite, fmt, modes, unit
 from .context import FigureFile, FlightOutcome, RunContext
 from .flight_designs import section_flight_designs
 from .paper import COUNTERPART, DEPARTURES, EXTRA_DESIGNS, HISTORY_FIGURES, PAPER_DESIGNS, PAPER_EQUATION, PAPER_TABLE1
@@ -27,7 +27,7 @@ if TYPE_CHECKING:
     from ..heli.design import DesignConfig, DesignResult
 
 __all__ = ["write_report", "report_claims", "to_claim", "tip_speed", "condition_checks", "weights_text",
-           "robustness_rows", "physical_interval_table", "multi_parameter_blocks"]
+           "robustness_rows", "margin_rows", "physical_interval_table", "multi_parameter_blocks"]
 
 
 #: The labels of a claim's two verdicts in the report (the claims table has one column for each).
@@ -422,6 +422,18 @@ def robustness_rows(s) -> tuple[tuple[str, str], ...]:
     return tuple(rows)
 
 
+def margin_rows(s) -> tuple[tuple[str, str], ...]:
+    """The margins of an analysis.json content ``s`` as (quantity, value) rows: the multiloop disk margins with
+    the gain and phase margins each guarantees (what MATLAB's ``diskmargin`` reports), and the classical margins
+    of the worst loop."""
+    w, skew = s["margins"]["worst"], float(s["margins"].get("skew", 0.0))
+    return (("multiloop disk margin α (gain and phase margin it guarantees, every loop varying at once), plant input",
+             disk_text(w["input"]["multiloop_alpha"], skew)),
+            ("the same at the plant output", disk_text(w["output"]["multiloop_alpha"], skew)),
+            ("classical gain / phase margin, worst loop", f"{fmt(w['input']['gain_margin_db_min'])} dB / "
+                                                         f"{fmt(w['input']['phase_margin_deg_min'])}°"))
+
+
 def physical_interval_table(s, name: str) -> Table | None:
     """The physical stable intervals of an analysis.json content ``s`` (None when it has none)."""
     ivs = s.get("physical_intervals") or {}
@@ -519,16 +531,13 @@ def _section_analysis(ctx: RunContext) -> Section:
         rs_claim = claims.robust_stability(s, r, name)
         rp_claim = (None if s["robust_performance"] is None else
                     claims.robust_performance(s["robust_performance"], name))
-        w = s["margins"]["worst"]
         red = s["reduction_summary"]
+        skew = float(s["margins"].get("skew", 0.0))
         rows = (("μ peak, upper / lower bound", f"{fmt(mu['peak_upper'])} / {fmt(mu['peak_lower'])}"),
                 *robustness_rows(s),
                 ("stability margin, exact scan (rank-truncated / full-rank affine model)",
                  f"{fmt(scan['margin_pct'])} % / {fmt(s['exact_scan_margin_full_rank_pct'])} % of mass"),
-                ("multiloop disk margin α at the input / output",
-                 f"{fmt(w['input']['multiloop_alpha'])} / {fmt(w['output']['multiloop_alpha'])}"),
-                ("classical gain / phase margin, worst loop", f"{fmt(w['input']['gain_margin_db_min'])} dB / "
-                                                             f"{fmt(w['input']['phase_margin_deg_min'])}°"),
+                *margin_rows(s),
                 ("lowest controller order meeting every spec",
                  f"{red['lowest_order'].get('any')} of {red['full_order']}"))
         comp = []
@@ -536,7 +545,8 @@ def _section_analysis(ctx: RunContext) -> Section:
             ch = c["nominal"]["channels"]
             comp.append((c["name"], c["order"], ", ".join(f"{k} {fmt(v['rise_time_s'])} s" for k, v in ch.items()),
                          ", ".join(f"{k} {fmt(v['overshoot_pct'])} %" for k, v in ch.items()),
-                         c["margins"]["input"]["multiloop_alpha"], c["mass_margin"]["exact_pct"]))
+                         disk_text(c["margins"]["input"]["multiloop_alpha"], skew),
+                         disk_text(c["margins"]["output"]["multiloop_alpha"], skew), c["mass_margin"]["exact_pct"]))
         blocks = [
             Table(f"Robustness of the {name} design ([analysis.json]({o.file})).", ("quantity", "value"), rows,
                   float_format="{:.4g}", notes=red["specs"]["text"] if isinstance(red.get("specs"), dict)
@@ -558,11 +568,18 @@ def _section_analysis(ctx: RunContext) -> Section:
                                   "coprime-factor truncation): closed-loop H∞ norm against the order, the spec and "
                                   "the lowest order that keeps every spec.", None, ""))
         blocks.append(Table(f"The {name} H∞ design against the LQI and cascade-PID baselines (unit steps on the "
-                            "nominal model, multiloop disk margin at the plant input, exact mass margin).",
-                            ("controller", "order", "rise time", "overshoot", "disk margin α", "mass margin (%)"),
-                            tuple(comp), float_format="{:.3g}"))
+                            "nominal model, multiloop disk margins, exact mass margin).",
+                            ("controller", "order", "rise time", "overshoot", "disk margin α at the plant input "
+                             "(gain, phase margin)", "at the plant output", "mass margin (%)"),
+                            tuple(comp), float_format="{:.3g}",
+                            notes="The gain margin (both sides, dB) and phase margin each disk margin α guarantees "
+                                  "for simultaneous, independent changes in every loop (balanced disk: gain "
+                                  "(2 − α)/(2 + α) to (2 + α)/(2 − α), phase 2 atan(α/2); Seiler, Packard & "
+                                  "Gahinet 2020), the GainMargin and PhaseMargin of MATLAB's diskmargin."))
         blocks.append(_figure(o.figures["comparison"], f"Multiloop disk margins of the {name} H∞ design and the "
-                              "baselines, at the plant input and output.", None, ""))
+                              "baselines at the plant input and output (top), the gain margin each guarantees, "
+                              "from its lower to its upper gain change in dB (middle), and the phase margin "
+                              "(bottom).", None, ""))
         blocks.extend(multi_parameter_blocks(s, name))
         subs.append(Section(f"{name.capitalize()}", tuple(blocks), id=f"analysis-{name}"))
     intro = Prose("The paper's stated future work, done: μ analysis with the structured (real, repeated) mass "
