@@ -89,3 +89,15 @@ def test_an_unexpected_exception_is_reported_with_its_type(tmp_path):
     assert isinstance(exc.value.__cause__, ZeroDivisionError)
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["failure"]["cause_type"] == "ZeroDivisionError"
+
+
+def test_a_full_run_has_the_hover_design_on_several_parameters_and_a_quick_run_none(tmp_path):
+    from helirobust.study.stages import multi_parameter_designs
+
+    d = ("hover", "translation")
+    assert multi_parameter_designs(PipelineOptions(out_dir=tmp_path), d) == ("hover",)
+    assert multi_parameter_designs(PipelineOptions(out_dir=tmp_path, quick=True), d) == ()
+    assert multi_parameter_designs(PipelineOptions(out_dir=tmp_path, multi_parameter=True), d) == d
+    assert multi_parameter_designs(PipelineOptions(out_dir=tmp_path), ("translation",)) == ()
+    # the analysis is collected last, so that its worker process works beside every other stage
+    assert STAGE_NAMES[-2:] == ("analysis", "report")

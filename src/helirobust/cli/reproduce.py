@@ -44,8 +44,9 @@ def register(subparsers) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     add_figure_width(p)
     p.add_argument("--multi-parameter", action="store_true",
-                   help="add the multi-parameter robustness (mass, inertias, hub stiffness, stabilizer bar, servo "
-                        "dynamics) of each paper design and its baselines, with the worst cases flown (minutes)")
+                   help="the multi-parameter robustness (mass, inertias, hub stiffness, stabilizer bar, servo "
+                        "dynamics) of every paper design and its baselines, with the worst cases flown; a full run "
+                        "has the hover design's (about 50 s of CPU per design)")
     p.set_defaults(func=_cmd_reproduce)
 
 

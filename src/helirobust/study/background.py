@@ -6,7 +6,7 @@ from __future__ import annotations
 import multiprocessing
 import os
 import time
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 from ..errors import HelirobustError
 from ..fileio import to_jsonable
@@ -24,12 +24,12 @@ AnalysisResults = dict[str, tuple[dict[str, Any], float]]
 
 
 def analyze(folders: Mapping[str, str], quick: bool, mass_range: float, seed: int,
-            multi_parameter: bool = False) -> AnalysisResults:
+            multi_parameter: Sequence[str] = ()) -> AnalysisResults:
     """Run :func:`helirobust.heli.robustness.analyze_design` on design folders: ``{name: (summary, seconds)}``.
 
-    With ``multi_parameter`` each summary also holds, under ``multi_parameter``, the design and its baselines
-    on the multi-parameter uncertainty with the worst cases flown
-    (:func:`helirobust.heli.multi_parameter_robustness.multi_parameter_analysis`; ``None`` without it).
+    The summary of each design named in ``multi_parameter`` also holds, under ``multi_parameter``, the design
+    and its baselines on the multi-parameter uncertainty with the worst cases flown
+    (:func:`helirobust.heli.multi_parameter_robustness.multi_parameter_analysis`; ``None`` for the others).
 
     The designs are read back from their folders (:func:`helirobust.heli.design.load_design`; the JSON round
     trip is exact, so the result equals the analysis of the in-memory design) and each draws from
@@ -47,7 +47,7 @@ def analyze(folders: Mapping[str, str], quick: bool, mass_range: float, seed: in
         res = analyze_design(loaded, rng=stage_rng(seed, f"{name}/analysis"), options=options, time_domain=hook)
         summary = res.summary()
         summary["multi_parameter"] = None
-        if multi_parameter and hook is not None:
+        if name in multi_parameter and hook is not None:
             mp = multi_parameter_analysis(loaded, rng=stage_rng(seed, f"{name}/multi-parameter"), quick=quick,
                                           baselines=res.baselines, seed=seed)
             summary["multi_parameter"] = mp.summary()
@@ -90,14 +90,14 @@ class AnalysisJob:
         Relative mass uncertainty of the analysis.
     seed : int
         Seed of the analysis's random draws (:func:`helirobust.study.runner.stage_rng`).
-    multi_parameter : bool
-        Add the multi-parameter analysis (:func:`analyze`).
+    multi_parameter : sequence of str
+        The designs that get the multi-parameter analysis too (:func:`analyze`).
     """
 
     def __init__(self, folders: Mapping[str, str], quick: bool, mass_range: float, seed: int,
-                 multi_parameter: bool = False):
+                 multi_parameter: Sequence[str] = ()):
         self.folders = dict(folders)
-        self.args = (self.folders, bool(quick), float(mass_range), int(seed), bool(multi_parameter))
+        self.args = (self.folders, bool(quick), float(mass_range), int(seed), tuple(multi_parameter))
         self.process = self.conn = None
         if cores() >= 2 and "fork" in multiprocessing.get_all_start_methods():
             mp = multiprocessing.get_context("fork")

@@ -52,8 +52,8 @@ __all__ = [
 ]
 
 #: The study's stages in the order they run (:data:`helirobust.study.run.STAGES` binds each to its function).
-STAGE_NAMES: tuple[str, ...] = ("model", "uncertainty", "design", "simulate", "nonlinear", "analysis", "schedule",
-                                 "flight-designs", "report")
+STAGE_NAMES: tuple[str, ...] = ("model", "uncertainty", "design", "simulate", "nonlinear", "schedule",
+                                 "flight-designs", "analysis", "report")
 
 #: Step metrics of one run: ``{channel: [one dict per reference step]}`` (:func:`helirobust.heli.closed_loop_metrics.
 #: result_metrics` rows as dicts).
@@ -90,9 +90,10 @@ class PipelineOptions:
         3.5, a full page width 7.16): the figures are resized with fonts sized for it
         (:func:`helirobust.plotting.fit_width`).
     multi_parameter : bool
-        Add to the analysis the designs and their baselines on the multi-parameter uncertainty (mass, inertias,
-        hub stiffness, stabilizer bar, unmodelled servo dynamics) with the worst cases flown (several minutes;
-        off by default).
+        The designs and their baselines on the multi-parameter uncertainty (mass, inertias, hub stiffness,
+        stabilizer bar, unmodelled servo dynamics) with the worst cases flown, for every paper design (about
+        50 s of CPU each); without it only for :data:`helirobust.study.stages.DEFAULT_MULTI_PARAMETER` (the
+        hover design), and for none in a quick run.
     vector : bool
         Also write every figure as SVG and PDF beside its PNG (for a paper; off by default: the vector formats
         roughly triple the time spent writing figures, the largest single cost of a full run).

@@ -65,12 +65,13 @@ STAGES: tuple[StageSpec[RunContext], ...] = (
               stage_simulate, ("design",)),
     StageSpec("nonlinear", "the controllers on the nonlinear helicopter (Figs 10-13, 16-19)", stage_nonlinear,
               ("design",)),
-    StageSpec("analysis", "robustness beyond the paper: mu, margins, order reduction, LQI and PID baselines",
-              stage_analysis, ("design",)),
     StageSpec("schedule", "gain scheduling from hover to 18 m/s on the nonlinear helicopter (beyond the paper)",
               stage_schedule),
     StageSpec("flight-designs", "the flight designs against the paper's on the nonlinear helicopter (beyond the paper)",
               stage_flight_designs, ("design",)),
+    # last before the report: the worker process the design stage started has had every stage since to work in
+    StageSpec("analysis", "robustness beyond the paper: mu, margins, order reduction, LQI and PID baselines, "
+                          "several parameters at once", stage_analysis, ("design",)),
     StageSpec("report", "report.html and summary.json", _stage_report),
 )
 

@@ -475,11 +475,13 @@ def multi_parameter_blocks(s, name: str) -> tuple:
     to compute them when it has none)."""
     mp = s.get("multi_parameter")
     if not mp:
-        return (Prose("**Several parameters at once.** Not computed in this run: `helirobust reproduce "
-                      "--multi-parameter` (or `helirobust analyze --multi-parameter`) adds μ over mass, roll and "
-                      "pitch inertia, hub stiffness, stabilizer-bar Lock number (each ±20 %) and the unmodelled "
-                      "servo dynamics, for the H∞ design and both baselines, with the worst case flown on the "
-                      "nonlinear helicopter (a few minutes per design)."),)
+        return (Prose(f"**Several parameters at once.** Not computed for the {name} design in this run. μ over "
+                      "mass, roll and pitch inertia, hub stiffness, stabilizer-bar Lock number (each ±20 %) and "
+                      "the unmodelled servo dynamics, for the H∞ design and both baselines, with the worst cases "
+                      "flown on the nonlinear helicopter, costs about 50 s of CPU per design: a full `helirobust "
+                      "reproduce` computes it for the hover design (in the worker process, beside the other "
+                      "stages; a `--quick` run for none), `helirobust reproduce --multi-parameter` for every "
+                      "paper design, `helirobust analyze --multi-parameter` for one design folder."),)
     pl = mp["plant"]
     params = ", ".join(f"`{p['parameter']}` ±{p['percent']:g} %" for p in pl["parameters"])
     um = pl.get("unmodelled")

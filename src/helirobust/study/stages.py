@@ -286,10 +286,24 @@ def stage_analysis(ctx: RunContext) -> None:
 
 
 def _analysis_job(ctx: RunContext) -> AnalysisJob:
-    """The analysis of the paper designs written by the design stage (started now)."""
+    """The analysis of the paper designs written by the design stage (started now), with the multi-parameter
+    robustness of the designs :func:`multi_parameter_designs` names."""
     folders = {n: str(ctx.out / ctx.designs[n].folder) for n in PAPER_DESIGNS if n in ctx.designs}
     return AnalysisJob(folders, ctx.options.quick, ctx.options.mass_range, ctx.options.seed,
-                       ctx.options.multi_parameter)
+                       multi_parameter_designs(ctx.options, folders))
+
+
+#: The paper design whose multi-parameter robustness every full run computes (about 50 s of CPU per design, in
+#: the worker process beside the schedule and flight-design stages); ``--multi-parameter`` adds the others.
+DEFAULT_MULTI_PARAMETER = ("hover",)
+
+
+def multi_parameter_designs(options, designs) -> tuple[str, ...]:
+    """The designs among ``designs`` that get the multi-parameter analysis: every one with
+    ``options.multi_parameter``, none in a quick run, else :data:`DEFAULT_MULTI_PARAMETER`."""
+    if options.multi_parameter:
+        return tuple(designs)
+    return () if options.quick else tuple(n for n in DEFAULT_MULTI_PARAMETER if n in designs)
 
 
 # ==========================================================================================================
