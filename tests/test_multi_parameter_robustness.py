@@ -62,3 +62,12 @@ def test_the_report_shows_the_table_and_the_flights_and_says_whether_controllers
     # without the analysis, a note says how to run it
     (note,) = multi_parameter_blocks({"multi_parameter": None}, "hover")
     assert "--multi-parameter" in note.text
+
+
+def test_a_default_run_without_the_baselines_robust_performance_says_so():
+    s = _summary((0.95, 1.11, 0.64))
+    for c in s["multi_parameter"]["controllers"][1:]:
+        c["robust_performance"] = None      # what multi_parameter_analysis(baseline_performance=False) writes
+    table, _ = multi_parameter_blocks(s, "hover")
+    assert [r[5] for r in table.rows] == ["1.5 / 1.4", "not computed", "not computed"]
+    assert "not computed in a default run" in table.notes and "--multi-parameter" in table.notes

@@ -95,9 +95,11 @@ def test_a_full_run_has_the_hover_design_on_several_parameters_and_a_quick_run_n
     from helirobust.study.stages import multi_parameter_designs
 
     d = ("hover", "translation")
-    assert multi_parameter_designs(PipelineOptions(out_dir=tmp_path), d) == ("hover",)
-    assert multi_parameter_designs(PipelineOptions(out_dir=tmp_path, quick=True), d) == ()
-    assert multi_parameter_designs(PipelineOptions(out_dir=tmp_path, multi_parameter=True), d) == d
-    assert multi_parameter_designs(PipelineOptions(out_dir=tmp_path), ("translation",)) == ()
+    # design -> whether its baselines get their own robust-performance check
+    assert multi_parameter_designs(PipelineOptions(out_dir=tmp_path), d) == {"hover": False}
+    assert multi_parameter_designs(PipelineOptions(out_dir=tmp_path, quick=True), d) == {}
+    assert multi_parameter_designs(PipelineOptions(out_dir=tmp_path, multi_parameter=True), d) == \
+        {"hover": True, "translation": True}
+    assert multi_parameter_designs(PipelineOptions(out_dir=tmp_path), ("translation",)) == {}
     # the analysis is collected last, so that its worker process works beside every other stage
     assert STAGE_NAMES[-2:] == ("analysis", "report")

@@ -45,8 +45,9 @@ def register(subparsers) -> None:
     add_figure_width(p)
     p.add_argument("--multi-parameter", action="store_true",
                    help="the multi-parameter robustness (mass, inertias, hub stiffness, stabilizer bar, servo "
-                        "dynamics) of every paper design and its baselines, with the worst cases flown; a full run "
-                        "has the hover design's (about 50 s of CPU per design)")
+                        "dynamics) of every paper design and its baselines, with the worst cases flown (about 50 s "
+                        "of CPU per design); a full run has the hover design's, without the baselines' robust "
+                        "performance")
     p.set_defaults(func=_cmd_reproduce)
 
 

@@ -59,7 +59,8 @@ class ControllerRobustness:
     order : int
     rs : MuResult
         Robust-stability mu over the uncertainty structure.
-    rp : RobustPerformanceCheck
+    rp : RobustPerformanceCheck or None
+        None for a baseline when ``baseline_performance`` is off (:func:`multi_parameter_analysis`).
     delay_margin_s : float
         Smallest ``PM / w_c`` over the loops at the plant input (s; inf if no loop crosses over).
     worst_deltas : dict of str to float
@@ -71,7 +72,7 @@ class ControllerRobustness:
     kind: str
     order: int
     rs: MuResult
-    rp: RobustPerformanceCheck
+    rp: RobustPerformanceCheck | None
     delay_margin_s: float
     worst_deltas: dict
     flights: tuple[WorstCaseFlight, ...] = ()
@@ -86,7 +87,8 @@ class ControllerRobustness:
                 "robust_stability": {"peak_upper": self.rs.peak_upper, "peak_lower": self.rs.peak_lower,
                                      "peak_frequency_rad_s": self.rs.peak_frequency_rad_s,
                                      "margin": self.rs_margin, "holds": bool(self.rs.peak_upper < 1.0)},
-                "robust_performance": self.rp.summary(), "delay_margin_s": self.delay_margin_s,
+                "robust_performance": None if self.rp is None else self.rp.summary(),
+                "delay_margin_s": self.delay_margin_s,
                 "worst_deltas": dict(self.worst_deltas), "flights": [f.summary() for f in self.flights]}
 
 
@@ -136,7 +138,7 @@ def _delay_margin(G: control.StateSpace, K: control.StateSpace) -> float:
 
 def multi_parameter_analysis(design: LoadedDesign, *, rng: np.random.Generator, quick: bool = False,
                              baselines: Sequence[Baseline] | None = None, fly: bool = True, seed: int = 0,
-                             parameters=None) -> MultiParameterAnalysis:
+                             parameters=None, baseline_performance: bool = True) -> MultiParameterAnalysis:
     """The multi-parameter robustness of ``design`` and its baselines (see the module docstring).
 
     Parameters
@@ -157,6 +159,11 @@ def multi_parameter_analysis(design: LoadedDesign, *, rng: np.random.Generator, 
         Sensor noise of the flights (common to every controller).
     parameters : mapping, optional
         Of :func:`multi_parameter_plant` (default its five parameters at +-20 %).
+    baseline_performance : bool
+        The robust-performance check of the baselines too (about a third of the cost, with the robust-stability
+        mu of each controller taking most of the rest); without it each baseline has robust stability, its delay
+        margin and its flight at the H-infinity design's worst case, but no robust performance and no worst case
+        of its own.
     """
     if not isinstance(design, LoadedDesign):
         raise InputError("design", f"expected a LoadedDesign (load_design), got {type(design).__name__}")
@@ -189,9 +196,10 @@ def multi_parameter_analysis(design: LoadedDesign, *, rng: np.random.Generator, 
             notes.append(f"{name}: the nominal loop is unstable on the multi-parameter plant's nominal model")
             continue
         rs = mu_analysis(loop.M, loop.structure, omega, method="dg", refine=False, rng=rng, n_random_starts=1)
-        rp = robust_performance_check(plant.system, spec, K, level, omega, rng=rng)
+        rp = (robust_performance_check(plant.system, spec, K, level, omega, rng=rng)
+              if name == "hinf" or baseline_performance else None)
         rows.append(ControllerRobustness(name, kind, int(K.nstates), rs, rp, _delay_margin(design.model, K),
-                                         worst_case_parameters(rp, plant)))
+                                         {} if rp is None else worst_case_parameters(rp, plant)))
     scen_name = default_check_scenario(design.tracked)
     if fly and rows:
         base = loop_from_design(design)
@@ -202,7 +210,7 @@ def multi_parameter_analysis(design: LoadedDesign, *, rng: np.random.Generator, 
         flown = []
         for r in (rows[:1] if quick else rows):
             K = design.controller if r.name == "hinf" else next(b.controller for b in bls if b.name == r.name)
-            own = [] if r.name == "hinf" or quick else [("own worst case", r.worst_deltas)]
+            own = [] if r.name == "hinf" or quick or r.rp is None else [("own worst case", r.worst_deltas)]
             flights = []
             for case, deltas in cases + own:
                 try:

@@ -24,12 +24,13 @@ AnalysisResults = dict[str, tuple[dict[str, Any], float]]
 
 
 def analyze(folders: Mapping[str, str], quick: bool, mass_range: float, seed: int,
-            multi_parameter: Sequence[str] = ()) -> AnalysisResults:
+            multi_parameter: Mapping[str, bool] | Sequence[str] = ()) -> AnalysisResults:
     """Run :func:`helirobust.heli.robustness.analyze_design` on design folders: ``{name: (summary, seconds)}``.
 
     The summary of each design named in ``multi_parameter`` also holds, under ``multi_parameter``, the design
     and its baselines on the multi-parameter uncertainty with the worst cases flown
-    (:func:`helirobust.heli.multi_parameter_robustness.multi_parameter_analysis`; ``None`` for the others).
+    (:func:`helirobust.heli.multi_parameter_robustness.multi_parameter_analysis`; ``None`` for the others); a
+    mapping says, per design, whether the baselines get the robust-performance check too (a sequence: yes).
 
     The designs are read back from their folders (:func:`helirobust.heli.design.load_design`; the JSON round
     trip is exact, so the result equals the analysis of the in-memory design) and each draws from
@@ -48,8 +49,9 @@ def analyze(folders: Mapping[str, str], quick: bool, mass_range: float, seed: in
         summary = res.summary()
         summary["multi_parameter"] = None
         if name in multi_parameter and hook is not None:
+            full = multi_parameter[name] if isinstance(multi_parameter, Mapping) else True
             mp = multi_parameter_analysis(loaded, rng=stage_rng(seed, f"{name}/multi-parameter"), quick=quick,
-                                          baselines=res.baselines, seed=seed)
+                                          baselines=res.baselines, seed=seed, baseline_performance=bool(full))
             summary["multi_parameter"] = mp.summary()
         out[name] = (to_jsonable(summary), time.perf_counter() - t0)
     return out
@@ -90,14 +92,15 @@ class AnalysisJob:
         Relative mass uncertainty of the analysis.
     seed : int
         Seed of the analysis's random draws (:func:`helirobust.study.runner.stage_rng`).
-    multi_parameter : sequence of str
+    multi_parameter : mapping of str to bool, or sequence of str
         The designs that get the multi-parameter analysis too (:func:`analyze`).
     """
 
     def __init__(self, folders: Mapping[str, str], quick: bool, mass_range: float, seed: int,
-                 multi_parameter: Sequence[str] = ()):
+                 multi_parameter: Mapping[str, bool] | Sequence[str] = ()):
         self.folders = dict(folders)
-        self.args = (self.folders, bool(quick), float(mass_range), int(seed), tuple(multi_parameter))
+        self.args = (self.folders, bool(quick), float(mass_range), int(seed),
+                     dict(multi_parameter) if isinstance(multi_parameter, Mapping) else tuple(multi_parameter))
         self.process = self.conn = None
         if cores() >= 2 and "fork" in multiprocessing.get_all_start_methods():
             mp = multiprocessing.get_context("fork")

@@ -93,7 +93,7 @@ class PipelineOptions:
         The designs and their baselines on the multi-parameter uncertainty (mass, inertias, hub stiffness,
         stabilizer bar, unmodelled servo dynamics) with the worst cases flown, for every paper design (about
         50 s of CPU each); without it only for :data:`helirobust.study.stages.DEFAULT_MULTI_PARAMETER` (the
-        hover design), and for none in a quick run.
+        hover design, without its baselines' robust performance), and for none in a quick run.
     vector : bool
         Also write every figure as SVG and PDF beside its PNG (for a paper; off by default: the vector formats
         roughly triple the time spent writing figures, the largest single cost of a full run).

@@ -479,9 +479,10 @@ def multi_parameter_blocks(s, name: str) -> tuple:
                       "mass, roll and pitch inertia, hub stiffness, stabilizer-bar Lock number (each ±20 %) and "
                       "the unmodelled servo dynamics, for the H∞ design and both baselines, with the worst cases "
                       "flown on the nonlinear helicopter, costs about 50 s of CPU per design: a full `helirobust "
-                      "reproduce` computes it for the hover design (in the worker process, beside the other "
-                      "stages; a `--quick` run for none), `helirobust reproduce --multi-parameter` for every "
-                      "paper design, `helirobust analyze --multi-parameter` for one design folder."),)
+                      "reproduce` computes it for the hover design (without the baselines' robust performance, "
+                      "about 30 s, in the worker process beside the other stages; a `--quick` run for none), "
+                      "`helirobust reproduce --multi-parameter` for every paper design, `helirobust analyze "
+                      "--multi-parameter` for one design folder."),)
     pl = mp["plant"]
     params = ", ".join(f"`{p['parameter']}` ±{p['percent']:g} %" for p in pl["parameters"])
     um = pl.get("unmodelled")
@@ -493,7 +494,8 @@ def multi_parameter_blocks(s, name: str) -> tuple:
         rs, rp = c["robust_stability"], c["robust_performance"]
         rows.append((c["name"], c["order"], f"{fmt(rs['peak_upper'])} / {fmt(rs['peak_lower'])}",
                      fmt(rs["peak_frequency_rad_s"]), f"{fmt(100 * min(rs['margin'], 99.99))} %",
-                     f"{fmt(rp['peak_upper'])} / {fmt(rp['peak_lower'])}", 1000 * c["delay_margin_s"]))
+                     "not computed" if rp is None else f"{fmt(rp['peak_upper'])} / {fmt(rp['peak_lower'])}",
+                     1000 * c["delay_margin_s"]))
         for f in c["flights"]:
             err = ", ".join(f"{ch} {fmt(v)} {UNITS.get(ch, '')}".rstrip() for ch, v in f["max_tracking_error"].items())
             sat = max(f["saturated_fraction"].values(), default=0.0)
@@ -512,7 +514,11 @@ def multi_parameter_blocks(s, name: str) -> tuple:
                      "only for the set shrunk by 1/μ. Time-delay margin: phase margin over crossover, the smallest "
                      "loop broken at the plant input. "
                      + ("The controllers are alike on this measure." if alike else
-                        "Unlike the mass margin alone, this separates the controllers."))),
+                        "Unlike the mass margin alone, this separates the controllers.")
+                     + (" The baselines' robust performance is not computed in a default run (a third of the "
+                        "cost): `helirobust reproduce --multi-parameter` adds it, with each baseline also flown "
+                        "at its own worst case." if any(c["robust_performance"] is None for c in mp["controllers"])
+                        else ""))),
         Table(f"Worst cases of the {name} robust-performance μ flown on the nonlinear helicopter "
               f"(`{mp['scenario']}`).",
               ("flight", "normalized parameter deltas", "servo ω_n (rad/s)", "exit", "largest tracking error",

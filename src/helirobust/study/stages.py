@@ -293,17 +293,19 @@ def _analysis_job(ctx: RunContext) -> AnalysisJob:
                        multi_parameter_designs(ctx.options, folders))
 
 
-#: The paper design whose multi-parameter robustness every full run computes (about 50 s of CPU per design, in
-#: the worker process beside the schedule and flight-design stages); ``--multi-parameter`` adds the others.
+#: The paper design whose multi-parameter robustness every full run computes, its baselines without their own
+#: robust-performance check (about 30 s of CPU, in the worker process beside the simulation, schedule and
+#: flight-design stages); ``--multi-parameter`` adds the other design and the baselines' checks.
 DEFAULT_MULTI_PARAMETER = ("hover",)
 
 
-def multi_parameter_designs(options, designs) -> tuple[str, ...]:
-    """The designs among ``designs`` that get the multi-parameter analysis: every one with
-    ``options.multi_parameter``, none in a quick run, else :data:`DEFAULT_MULTI_PARAMETER`."""
+def multi_parameter_designs(options, designs) -> dict[str, bool]:
+    """The designs among ``designs`` that get the multi-parameter analysis, each with whether its baselines get
+    the robust-performance check too: every one, with the checks, with ``options.multi_parameter``; none in a
+    quick run; else :data:`DEFAULT_MULTI_PARAMETER` without the baselines' checks."""
     if options.multi_parameter:
-        return tuple(designs)
-    return () if options.quick else tuple(n for n in DEFAULT_MULTI_PARAMETER if n in designs)
+        return {n: True for n in designs}
+    return {} if options.quick else {n: False for n in DEFAULT_MULTI_PARAMETER if n in designs}
 
 
 # ==========================================================================================================
