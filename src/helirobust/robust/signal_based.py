@@ -19,12 +19,12 @@ to follow the noise. Every exogenous input is named: ``r_<tracked>``, ``d_<contr
 (tracked or measured) where its noise does, and the true plant output ``y_s`` is an error output ``t_<s>``:
 the channel ``o -> t`` is ``-T_o Wt``, the complementary sensitivity at the plant output, so
 ``||T_o Wt|| < gamma`` is the small-gain condition of an output-multiplicative uncertainty ``(I + Wt Delta) G``
-(S&P Sec. 8.5.3). ``T_o`` is what an error at the measurements meets, so a weight on it bounds how far the
-controller's blend of several sensors of one motion can amplify an error of one of them: with ``S_o`` bounded
-through ``We``, ``Wt`` is the lever on the multiloop disk margin at the plant output,
-``alpha = 1/sup mu(S_o - I/2)``, ``S_o - I/2 = (S_o - T_o)/2`` (Seiler, Packard & Gahinet 2020). ``Wt`` must
-be far below ``1/We`` at low frequency on a tracked output (``o`` there is a sensor error, which no controller
-tells from a real one: the channel ``o -> We e`` is ``We T_o Wt``) and reach about 1 above the crossover.
+(S&P Sec. 8.5.3). ``T_o`` is what an error at the measurements meets; with ``S_o`` it sets the multiloop disk
+margin at the plant output, ``alpha = 1/sup mu(S_o - I/2)``, ``S_o - I/2 = (S_o - T_o)/2`` (Seiler, Packard &
+Gahinet 2020), so ``Wt`` is a direct handle on it, at the price of the other weighted channels (one gamma
+bounds them all). ``Wt`` must be far below ``1/We`` at low frequency on a tracked output (``o`` there is a
+sensor error, which no controller tells from a real one: the channel ``o -> We e`` is ``We T_o Wt``); the
+reference reaches ``t`` too (``r -> t`` is the reference response, about 1 at low frequency).
 """
 
 from __future__ import annotations
