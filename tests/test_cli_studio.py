@@ -52,9 +52,10 @@ def test_studio_serves_until_stopped(tmp_path):
     env = dict(os.environ)
     env["PYTHONPATH"] = str(Path(helirobust.__file__).resolve().parents[1]) + os.pathsep + env.get("PYTHONPATH", "")
     # -X faulthandler: if the process hangs at shutdown, SIGABRT below prints every thread's stack to stderr
-    proc = subprocess.Popen([sys.executable, "-X", "faulthandler", "-m", "helirobust.cli", "studio", "--no-browser",
-                             "--config", "translation", "--out", str(tmp_path)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env, start_new_session=True)
+    command = [sys.executable, "-X", "faulthandler", "-m", "helirobust.cli", "studio", "--no-browser",
+               "--config", "translation", "--out", str(tmp_path)]
+    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                            start_new_session=True)
     try:
         line = proc.stdout.readline()
         assert line.startswith("helirobust studio at http://127.0.0.1:"), line + proc.stderr.read()
