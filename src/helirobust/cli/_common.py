@@ -19,7 +19,7 @@ from ..fileio import dumps_json
 __all__ = ["CliUsageError", "Range", "SPEED", "CLIMB", "DIRECTION", "MASS", "SEED", "MASS_RANGE", "DIRECTION_NAMES",
            "add_numeric", "emit_json", "fmt", "parse_float", "parse_float_list",
            "parse_seed", "numeric_flags", "parse_figure_width", "add_figure_width",
-           "FIGURE_WIDTH", "stage_printer", "add_design_folder", "design_folder", "output_folder"]
+           "FIGURE_WIDTH", "stage_printer", "add_design_folder", "design_folder", "output_folder", "add_seed"]
 
 
 class CliUsageError(HelirobustError):
@@ -287,3 +287,10 @@ def _write_refusal(folder: Path, exc: OSError) -> str:
     if exc.errno in (errno.ENOSPC, errno.EDQUOT):
         return f"no space left in {folder}"
     return f"{folder} refuses a new entry ({exc.strerror or exc})"
+
+
+def add_seed(parser, what: str, *, default: str = "0", note: str = "") -> None:
+    """The ``--seed N`` argument (a non-negative integer, :data:`SEED`) of the commands with random draws: the
+    seed of ``what``."""
+    add_numeric(parser, "--seed", SEED, default=default, metavar="N",
+                help=f"seed of {what} (default {default}){note}")

@@ -26,8 +26,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ._common import (MASS_RANGE, SEED, add_design_folder, add_numeric, design_folder, emit_json, fmt, output_folder,
-                      parse_float, parse_seed, stage_printer)
+from ._common import (MASS_RANGE, add_design_folder, add_numeric, add_seed, design_folder, emit_json, fmt,
+                      output_folder, parse_float, parse_seed, stage_printer)
 
 __all__ = ["register"]
 
@@ -44,8 +44,7 @@ def register(subparsers) -> None:
     p.add_argument("--out", required=True, metavar="DIR", help="folder to write analysis.json and figures/ into")
     p.add_argument("--json", action="store_true", help="print analysis.json as one JSON object")
     p.add_argument("--quick", action="store_true", help="coarser grids and three reduction orders (seconds)")
-    add_numeric(p, "--seed", SEED, default="0", metavar="N",
-                help="seed of the mu sampling and the sensor noise of the nonlinear flights (default 0)")
+    add_seed(p, "the mu sampling and the sensor noise of the nonlinear flights")
     p.add_argument("--scenario", default=None, metavar="NAME|FILE",
                    help="scenario of the nonlinear check flights (default: hover-small for attitude designs, "
                         "translation-small for velocity designs)")

@@ -14,8 +14,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ._common import (SEED, add_design_folder, add_figure_width, add_numeric, design_folder, output_folder,
-                      parse_figure_width, parse_seed)
+from ._common import (add_design_folder, add_figure_width, add_seed, design_folder, output_folder, parse_figure_width,
+                      parse_seed)
 
 __all__ = ["register"]
 
@@ -30,7 +30,7 @@ def register(subparsers) -> None:
     add_design_folder(p)
     p.add_argument("--out", default=None, metavar="DIR",
                    help="folder for report.html and figures/ (default DIR/report)")
-    add_numeric(p, "--seed", SEED, default="0", metavar="N", help="seed of the sensor noise of the flight (default 0)")
+    add_seed(p, "the sensor noise of the flight")
     p.add_argument("--analysis", default=None, metavar="FILE",
                    help="analysis.json of this design (helirobust analyze) whose headline numbers to show")
     p.add_argument("--quick", action="store_true", help="PNG figures only")

@@ -19,7 +19,7 @@ import sys
 from typing import Callable, Iterator
 
 from ..study.runner import Progress
-from ._common import SEED, add_figure_width, add_numeric, output_folder, parse_figure_width, parse_seed
+from ._common import add_figure_width, add_seed, output_folder, parse_figure_width, parse_seed
 
 __all__ = ["register", "RichProgress"]
 
@@ -34,9 +34,8 @@ def register(subparsers) -> None:
                     "claim checked.")
     p.add_argument("--out", default="out", metavar="DIR",
                    help="output folder for report.html, summary.json, figures/ and designs/ (default out)")
-    add_numeric(p, "--seed", SEED, default="1", metavar="N",
-                   help="seed of the sensor noise and random uncertainty samples, a non-negative integer "
-                        "(default 1); the same seed gives the same numbers")
+    add_seed(p, "the sensor noise and random uncertainty samples, a non-negative integer", default="1",
+             note="; the same seed gives the same numbers")
     p.add_argument("--quick", action="store_true",
                    help="a fast run: fewer family members, a coarser gamma tolerance")
     p.add_argument("--vector", action="store_true",

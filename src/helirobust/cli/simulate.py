@@ -56,8 +56,8 @@ import re
 import sys
 from pathlib import Path
 
-from ._common import (MASS_RANGE, SEED, CliUsageError, Range, add_design_folder, add_numeric, design_folder, emit_json,
-                      fmt, output_folder, stage_printer)
+from ._common import (MASS_RANGE, CliUsageError, Range, add_design_folder, add_numeric, add_seed, design_folder,
+                      emit_json, fmt, output_folder, stage_printer)
 
 __all__ = ["register"]
 
@@ -85,8 +85,7 @@ def register(subparsers) -> None:
                 default="0", metavar="N", help="random members of the uncertainty family (default 0)")
     add_numeric(p, "--mass-range", MASS_RANGE, default="0.2", metavar="R",
                 help="relative mass range r of m = m0 (1 + r delta) for the family (default 0.2)")
-    add_numeric(p, "--seed", SEED, default="0", metavar="N",
-                help="seed of the noise and of the random deltas (default 0)")
+    add_seed(p, "the noise and of the random deltas")
     add_numeric(p, "--rate", Range(0.0, 1e6, lo_open=True, unit="Hz",
                                    why="and a grid over the scenario that fits memory"),
                 default=None, metavar="HZ",
