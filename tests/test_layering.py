@@ -144,6 +144,7 @@ RANKS = {
     "helirobust.study.background": 13.2,
     "helirobust.study.context": 13.2,
     "helirobust.study.flight_designs": 13.5,
+    "helirobust.study.mu_synthesis": 13.5,
     "helirobust.study.stages": 13.3,
     "helirobust.study.claims": 13.4,
     "helirobust.study.sections": 13.5,

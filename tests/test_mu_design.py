@@ -14,7 +14,8 @@ from helirobust.heli.airframe import load_airframe
 from helirobust.heli.design import DESIGN_DIR, load_design_config, parse_design_config
 from helirobust.heli.design.musyn_settings import MuSynthesisSettings, parse_musyn_settings
 from helirobust.heli.mu_design import mu_generalized_plant, robust_performance_check, run_mu_design
-from helirobust.heli.uncertain_plant import UNMODELLED, multi_parameter_plant, servo_model, unmodelled_dynamics_weight
+from helirobust.heli.uncertain_plant import (UNMODELLED, multi_parameter_plant, servo_bank, servo_model,
+                                            unmodelled_dynamics_weight)
 from helirobust.robust.freqresp import freqresp
 from helirobust.robust.mu import mu_bounds
 from helirobust.robust.musyn import relaxed_structure
@@ -88,6 +89,65 @@ def test_unmodelled_block_is_input_multiplicative(plant):
     assert np.allclose(wi, (plant.unmodelled.tau * s + plant.unmodelled.r0) / (plant.unmodelled.tau / 2 * s + 1))
     ref = freqresp(G0, W) * (1 + 0.5 * wi)[:, None, None]
     np.testing.assert_allclose(freqresp(Gp, W), ref, rtol=1e-8, atol=1e-12 * np.abs(ref).max())
+
+
+# ------------------------------------------------------------------------------------------------------------
+# The nominal servos in the model
+# ------------------------------------------------------------------------------------------------------------
+
+
+def _servo(wn, zeta, s):
+    return wn ** 2 / (s ** 2 + 2 * zeta * wn * s + wn ** 2)
+
+
+def test_servo_bank_is_the_simulators_servo():
+    """Closed form of G15 'Actuators': swashplate servos 36 rad/s, zeta 0.5; tail servo 7 Hz, zeta 0.6."""
+    af = load_airframe("xcell60")
+    S = servo_bank(af, ["delta_a", "delta_c", "delta_p"])
+    assert list(S.input_labels) == list(S.output_labels) == ["delta_a", "delta_c", "delta_p"]
+    H = freqresp(S, W)
+    s = 1j * W
+    act = af.actuators
+    for i, (wn, z) in enumerate(((36.0, 0.5), (36.0, 0.5), (act.tail_servo_wn, act.tail_servo_zeta))):
+        np.testing.assert_allclose(H[:, i, i], _servo(wn, z, s), rtol=1e-10)
+    assert abs(act.tail_servo_wn - 2 * np.pi * 7) < 0.5 and act.tail_servo_zeta == 0.6
+    np.testing.assert_allclose(H[:, 0, 1], 0.0, atol=1e-14)
+    # with_servos (the flight designs' 12-state model) is G in series with the same bank
+    from helirobust.heli.design.run import with_servos
+
+    G = control.ss(-np.eye(1), [[1.0, 2.0]], [[1.0]], [[0.0, 0.0]], inputs=["delta_a", "delta_c"], outputs=["y"])
+    Gs = freqresp(with_servos(G, af), W)
+    np.testing.assert_allclose(Gs[:, 0, :], freqresp(G, W)[:, 0, :] * _servo(36.0, 0.5, s)[:, None], rtol=1e-9)
+
+
+def test_weight_with_the_nominal_servo_covers_only_its_spread():
+    af = load_airframe("xcell60")
+    wt = unmodelled_dynamics_weight(af, r0=0.05, servo_range=0.1, nominal_servo=True)
+    s = 1j * W
+    Wi = np.abs((wt.tau * s + 0.05) / (wt.tau / 2.0 * s + 1))
+    for wn in (36.0 * 0.9, 36.0 * 1.1):   # closed form |S_k / S_0 - 1|
+        assert np.all(np.abs(_servo(wn, 0.5, s) / _servo(36.0, 0.5, s) - 1) <= Wi * (1 + 1e-9))
+    assert 0.99 <= wt.coverage <= 1.0 and wt.nominal_servo
+    # the spread alone: 14 % at 20 rad/s, against more than 100 % for the whole servo with its lead-lag
+    w20 = np.abs((wt.tau * 20j + 0.05) / (wt.tau / 2.0 * 20j + 1))
+    whole = unmodelled_dynamics_weight(af, r0=0.05, servo_range=0.1)
+    assert 0.1 < w20 < 0.15 and np.abs((whole.tau * 20j + 0.05) / (whole.tau / 2.0 * 20j + 1)) > 1.0
+
+
+def test_plant_with_servos_is_the_model_in_series_with_them(plant):
+    """Nominal: G0(s) S(s) with the closed-form servo on each input; at Delta_I = 0.5 I: G0 S (1 + 0.5 W_I)."""
+    sp = multi_parameter_plant("xcell60", {"mass.m": 0.2, "inertia.I_xx": 0.2}, grid=(-1.0, 0.0, 1.0),
+                               model=plant.model, servos=True)
+    assert sp.servos and sp.describe()["servos_in_linear_model"] is True and sp.unmodelled.nominal_servo
+    s = 1j * W
+    G0 = freqresp(plant.model.nominal, W)
+    ref = G0 * _servo(36.0, 0.5, s)[:, None, None]
+    np.testing.assert_allclose(freqresp(sp.system.nominal(), W), ref, rtol=1e-8, atol=1e-12 * np.abs(ref).max())
+    vals = {b.name: 0.0 for b in sp.structure if b.kind == "real"}
+    vals[UNMODELLED] = 0.5 * np.eye(2)
+    wi = freqresp(sp.unmodelled.weight, W)[:, 0, 0]
+    ref = ref * (1 + 0.5 * wi)[:, None, None]
+    np.testing.assert_allclose(freqresp(sp.system.evaluate(vals), W), ref, rtol=1e-8, atol=1e-12 * np.abs(ref).max())
 
 
 # ------------------------------------------------------------------------------------------------------------
@@ -201,7 +261,8 @@ def test_run_mu_design_hover_lowers_the_verified_mu(tmp_path):
     fl = flown.mu.worst_case_flights
     assert [f.label for f in fl] == ["hinf at hinf_worst_case", "mu at hinf_worst_case", "hinf at mu_worst_case",
                                      "mu at mu_worst_case"]
-    assert all(f.servo_wn_rad_s == pytest.approx(36.0 * 0.7) for f in fl)
+    # the slowest servo of the covered range (the preset: 36 rad/s +-10 %, G15 and the second X-Cell build)
+    assert all(f.servo_wn_rad_s == pytest.approx(36.0 * (1 - cfg.synthesis.musyn.servo_range)) for f in fl)
     assert all(np.isfinite(v) for f in fl for v in f.tracking_rms.values())
 
 
@@ -215,7 +276,8 @@ def test_cli_musyn_bad_setting_is_one_line(tmp_path, capsys):
 
     from helirobust.cli import main
 
-    text = (DESIGN_DIR / "hover-musyn.toml").read_text().replace("order = 2 ", "order = -3 ")
+    text = (DESIGN_DIR / "hover-musyn.toml").read_text().replace('order = "per-block" ', "order = -3 ")
+    assert "order = -3 " in text
     bad = tmp_path / "bad.toml"
     bad.write_text(text)
     code = main(["design", "--config", str(bad), "--out", str(tmp_path / "o")])

@@ -10,7 +10,7 @@ import pytest
 
 from helirobust.errors import InputError
 from helirobust.study import STAGES, PipelineOptions, StageError, StageSpec, run_pipeline, stage_rng
-from helirobust.study.context import STAGE_NAMES
+from helirobust.study.context import OPTIONAL_STAGES, STAGE_NAMES
 
 from report_helpers import RecordingProgress, assert_links_resolve, assert_no_temporary_files
 
@@ -45,7 +45,9 @@ def test_report_always_runs_and_every_stage_is_selected_by_default(tmp_path):
     sel = PipelineOptions(out_dir=tmp_path, stages=("model",)).selected()
     assert sel == ("model", "report")
     full = PipelineOptions(out_dir=tmp_path).selected()
-    assert full == STAGE_NAMES == tuple(s.name for s in STAGES)
+    assert STAGE_NAMES == tuple(s.name for s in STAGES)
+    assert full == tuple(n for n in STAGE_NAMES if n not in OPTIONAL_STAGES)   # optional stages only when asked
+    assert PipelineOptions(out_dir=tmp_path, musyn=True).selected() == STAGE_NAMES
     assert full[0] == "model" and "analysis" in full and full[-1] == "report"
 
 

@@ -1,6 +1,6 @@
 """``helirobust reproduce``: the whole paper in one command (what ``make run`` runs).
 
-``reproduce [--out DIR] [--seed N] [--quick] [--quiet]`` runs :func:`helirobust.study.run_pipeline`: model,
+``reproduce [--out DIR] [--seed N] [--quick] [--quiet] [--multi-parameter] [--musyn]`` runs :func:`helirobust.study.run_pipeline`: model,
 trim and linearization, uncertainty (paper Figs 2-4), the hover and translation H-infinity designs and their
 verification (Figs 7-9), linear, uncertain and nonlinear simulations (Figs 10-21, Table 1), the robustness
 analysis, and writes ``DIR/report.html``, ``DIR/summary.json`` (docs/summary-schema.md)
@@ -47,6 +47,9 @@ def register(subparsers) -> None:
                         "dynamics) of every paper design and its baselines, with the worst cases flown (about 50 s "
                         "of CPU per design); a full run has the hover design's, without the baselines' robust "
                         "performance")
+    p.add_argument("--musyn", action="store_true",
+                   help="add the hover design by mu-synthesis (D-K iteration) compared with its H-infinity start: "
+                        "verified robust-performance mu, margins, order reduction, worst-case flights (minutes)")
     p.set_defaults(func=_cmd_reproduce)
 
 
@@ -93,9 +96,10 @@ def _cmd_reproduce(args) -> int:
     argv += ["--quick"] * bool(args.quick) + ["--quiet"] * bool(args.quiet)
     argv += ["--figure-width", str(args.figure_width)] if args.figure_width is not None else []
     argv += ["--multi-parameter"] * bool(args.multi_parameter) + ["--vector"] * bool(args.vector)
+    argv += ["--musyn"] * bool(args.musyn)
     options = PipelineOptions(out_dir=args.out, seed=seed, quick=bool(args.quick), command=" ".join(argv),
                               figure_width_in=width, multi_parameter=bool(args.multi_parameter),
-                              vector=bool(args.vector))
+                              vector=bool(args.vector), musyn=bool(args.musyn))
     progress = Progress() if args.quiet else RichProgress()
     result = run_pipeline(options, progress)
     if not args.quiet:

@@ -308,7 +308,8 @@ def mu_synthesis_design(plant, spec: MixsynSpec, K_hinf: control.StateSpace, lev
 
 
 def design_plant(config: DesignConfig, settings: MuSynthesisSettings) -> MultiUncertainPlant:
-    """The multi-parameter uncertain plant at the design's flight condition and subsystem."""
+    """The multi-parameter uncertain plant at the design's flight condition and subsystem, with the nominal
+    servos in series when the design model has them (``plant.servos = true``)."""
     p = config.plant
     if not isinstance(p, AirframePlant):
         raise InputError("plant", f"design {config.name!r} is on a plant file: mu-synthesis needs an airframe to "
@@ -319,7 +320,8 @@ def design_plant(config: DesignConfig, settings: MuSynthesisSettings) -> MultiUn
     af = af.with_mass(p.mass) if p.mass is not None else af
     return multi_parameter_plant(af, settings.parameters, speed=p.speed, direction=p.direction_deg, climb=p.climb,
                                  subsystem=p.subsystem, controls=p.controls, rank_rtol=settings.rank_rtol,
-                                 unmodelled=settings.unmodelled, r0=settings.r0, servo_range=settings.servo_range)
+                                 unmodelled=settings.unmodelled, r0=settings.r0, servo_range=settings.servo_range,
+                                 servos=p.servos)
 
 
 def run_mu_design(config: DesignConfig, *, rng: np.random.Generator | None = None,

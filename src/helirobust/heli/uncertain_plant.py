@@ -10,14 +10,21 @@ by mu-synthesis (:mod:`helirobust.heli.mu_design`):
   term factored to its numerical rank at the relative tolerance ``rank_rtol`` (a real block ``delta_i I_ri``
   per parameter).
 * **Unmodelled dynamics at the plant input**: ``G (I + W_I Delta_I)`` with a full complex ``Delta_I``
-  (``||Delta_I||_inf <= 1``) over the controls. The linear models have **no servos** (states are rigid body and
-  flapping only); the nonlinear simulator has them (second order, ``servo_wn`` = 36 rad/s, ``servo_zeta`` = 0.5,
-  with the swashplate lag ``(s/servo_zero + 1)/(s/servo_pole + 1)`` [G15, 'Actuators']). The weight covers them
-  and their bandwidth uncertainty: ``W_I(s) = (tau s + r0) / ((tau / r_inf) s + 1)`` with ``r0`` the
-  low-frequency gain uncertainty (default 5 %), ``r_inf = 2`` (a lag past 90 degrees makes ``|S - 1|`` reach 2)
-  and the smallest ``tau`` for which ``|W_I(j omega)| >= |S_k(j omega) - 1|`` for the servo with its natural
-  frequency scaled by ``1 - servo_range`` and ``1 + servo_range`` (default 30 %) and nominal, on a dense grid
-  (input-multiplicative uncertainty, Skogestad & Postlethwaite 2005, Sec. 7.4 and 8.2.3).
+  (``||Delta_I||_inf <= 1``) over the controls, input-multiplicative uncertainty (Skogestad & Postlethwaite 2005,
+  Sec. 7.4 and 8.2.3), ``W_I(s) = (tau s + r0) / ((tau / r_inf) s + 1)`` with ``r0`` the low-frequency gain
+  uncertainty (default 5 %), ``r_inf = 2`` (a lag past 90 degrees makes ``|S - 1|`` reach 2) and the smallest
+  ``tau`` for which ``|W_I(j omega)| >= |S_k(j omega) / S_0(j omega) - 1|`` on a dense grid for the servo ``S_k``
+  with its natural frequency scaled by ``1 - servo_range``, 1 and ``1 + servo_range``. The nonlinear simulator
+  has servos (second order, ``servo_wn`` = 36 rad/s, ``servo_zeta`` = 0.5 [G15, 'Actuators']; the published
+  swashplate lead-lag ``(s/servo_zero + 1)/(s/servo_pole + 1)`` only when asked for):
+
+  - ``servos=False`` (default): the linear model has **no servos** (rigid body and flapping only), ``S_0 = 1``,
+    and the weight covers the whole servo with its lead-lag and the bandwidth range (default +-30 %): about
+    100 % uncertainty from 10 rad/s on.
+  - ``servos=True``: the **nominal servos are in the model** (:func:`servo_bank` in series with the controls,
+    the servos of ``plant.servos = true`` designs), ``S_0`` is the nominal second-order servo and the weight
+    covers only the bandwidth spread (the published X-Cell builds' 36 and 38.2 rad/s support +-10 %) and the
+    low-frequency gain error: 14 % at 20 rad/s for +-10 %.
 
 The result keeps named signals: the plant's inputs and outputs as the subsystem's linearization, the Delta
 channels ``<element>[i]`` and ``unmodelled[i]``.
@@ -44,6 +51,7 @@ __all__ = [
     "UnmodelledWeight",
     "MultiUncertainPlant",
     "servo_model",
+    "servo_bank",
     "unmodelled_dynamics_weight",
     "multi_parameter_plant",
 ]
@@ -58,16 +66,45 @@ UNMODELLED = "unmodelled"
 _COVER_OMEGA = np.logspace(-2, 4, 601)
 
 
-def servo_model(airframe: Airframe, wn_scale: float = 1.0) -> control.TransferFunction:
-    """Swashplate servo of the simulator, ``wn^2 / (s^2 + 2 zeta wn s + wn^2) (s/zero + 1)/(s/pole + 1)``, with
-    the natural frequency scaled by ``wn_scale`` [G15, 'Actuators']."""
+def servo_model(airframe: Airframe, wn_scale: float = 1.0, *, lag: bool = True) -> control.TransferFunction:
+    """Swashplate servo of the simulator, ``wn^2 / (s^2 + 2 zeta wn s + wn^2)``, with the lead-lag
+    ``(s/zero + 1)/(s/pole + 1)`` unless ``lag=False``, the natural frequency scaled by ``wn_scale``
+    [G15, 'Actuators']."""
     act = airframe.actuators
     if act is None:
         raise InputError("airframe", f"'{airframe.name}' has no actuator block (servos)")
     wn = act.servo_wn * wn_scale
     second = control.tf([wn * wn], [1.0, 2.0 * act.servo_zeta * wn, wn * wn])
-    lag = control.tf([1.0 / act.servo_zero, 1.0], [1.0 / act.servo_pole, 1.0])
-    return second * lag
+    if not lag:
+        return second
+    return second * control.tf([1.0 / act.servo_zero, 1.0], [1.0 / act.servo_pole, 1.0])
+
+
+def servo_bank(airframe: Airframe, controls, *, field: str = "plant.servos") -> control.StateSpace:
+    """The airframe's servos, one per control, as one named state-space system: ``wn^2/(s^2 + 2 zeta wn s +
+    wn^2)``, the swashplate servo (``servo_wn``, ``servo_zeta``) on the collective and cyclics and the tail
+    servo (``tail_servo_wn``, ``tail_servo_zeta``) on ``delta_p`` [G15, 'Actuators'], the servos of the
+    nonlinear loop (:mod:`helirobust.heli.flight`) without the optional lead-lag.
+
+    Inputs the commands and outputs the servo positions, both named as ``controls`` (rad); states
+    ``servo_<control>`` (position, rad) and ``servo_rate_<control>`` (rad/s) per control. ``field`` names the
+    setting in the error when the airframe has no actuator block.
+    """
+    a = airframe.actuators
+    if a is None:
+        raise InputError(field, f"airframe {airframe.name!r} has no actuator block")
+    controls = [str(c) for c in controls]
+    m = len(controls)
+    # servo i: x1' = x2, x2' = wn^2 (c - x1) - 2 zeta wn x2; the output is x1
+    A, B, C = np.zeros((2 * m, 2 * m)), np.zeros((2 * m, m)), np.zeros((m, 2 * m))
+    for i, c in enumerate(controls):
+        wn, z = (a.tail_servo_wn, a.tail_servo_zeta) if c == "delta_p" else (a.servo_wn, a.servo_zeta)
+        A[2 * i, 2 * i + 1] = 1.0
+        A[2 * i + 1, 2 * i], A[2 * i + 1, 2 * i + 1] = -wn ** 2, -2 * z * wn
+        B[2 * i + 1, i] = wn ** 2
+        C[i, 2 * i] = 1.0
+    return control.ss(A, B, C, np.zeros((m, m)), inputs=controls, outputs=controls,
+                      states=[f"servo{k}_{c}" for c in controls for k in ("", "_rate")], name="servos")
 
 
 @dataclass(frozen=True)
@@ -85,7 +122,9 @@ class UnmodelledWeight:
     servo_range : float
         Relative range of the servo natural frequency covered.
     coverage : float
-        ``max_k max_omega |S_k(j omega) - 1| / |W_I(j omega)|`` over the servo family (at most 1).
+        ``max_k max_omega |S_k(j omega) / S_0(j omega) - 1| / |W_I(j omega)|`` over the servo family (at most 1).
+    nominal_servo : bool
+        Whether the model has the nominal servo (``S_0``); else ``S_0 = 1``.
     """
 
     weight: control.StateSpace
@@ -94,16 +133,23 @@ class UnmodelledWeight:
     tau: float
     servo_range: float
     coverage: float
+    nominal_servo: bool = False
 
     def describe(self) -> dict:
         return {"form": "(tau s + r0) / ((tau / r_inf) s + 1)", "r0": self.r0, "r_inf": self.r_inf,
                 "tau_s": self.tau, "crossover_rad_s": 1.0 / self.tau, "servo_range": self.servo_range,
-                "coverage": self.coverage}
+                "coverage": self.coverage,
+                "covers": ("the servo bandwidth spread about the nominal servo of the model" if self.nominal_servo
+                           else "the whole servo (the model has none) with its lead-lag and bandwidth range")}
 
 
 def unmodelled_dynamics_weight(airframe: Airframe, *, r0: float = 0.05, r_inf: float = 2.0,
-                               servo_range: float = 0.3) -> UnmodelledWeight:
-    """The smallest first-order input-multiplicative weight covering the servos (see the module docstring)."""
+                               servo_range: float = 0.3, nominal_servo: bool = False) -> UnmodelledWeight:
+    """The smallest first-order input-multiplicative weight covering the servos (see the module docstring).
+
+    With ``nominal_servo`` the model has the nominal second-order servo (:func:`servo_bank`) and the weight
+    covers ``|S_k / S_0 - 1|``, the bandwidth spread only; without, it covers ``|S_k - 1|`` with the lead-lag.
+    """
     if not (0.0 < r0 < 1.0):
         raise InputError("r0", f"must be in (0, 1), got {r0!r}")
     if not (r_inf > 1.0):
@@ -113,9 +159,10 @@ def unmodelled_dynamics_weight(airframe: Airframe, *, r0: float = 0.05, r_inf: f
     w = _COVER_OMEGA
     s = 1j * w
     need = np.zeros_like(w)
+    S0 = np.ravel(servo_model(airframe, lag=False)(s)) if nominal_servo else 1.0
     for scale in (1.0 - servo_range, 1.0, 1.0 + servo_range):
-        S = servo_model(airframe, scale)
-        need = np.maximum(need, np.abs(np.ravel(S(s)) - 1.0))
+        S = servo_model(airframe, scale, lag=not nominal_servo)
+        need = np.maximum(need, np.abs(np.ravel(S(s)) / S0 - 1.0))
 
     def ratio(tau):
         return float(np.max(need / np.abs((tau * s + r0) / (tau / r_inf * s + 1.0))))
@@ -129,7 +176,7 @@ def unmodelled_dynamics_weight(airframe: Airframe, *, r0: float = 0.05, r_inf: f
     tau = hi
     W = control.ss(control.tf([tau, r0], [tau / r_inf, 1.0]))
     return UnmodelledWeight(weight=W, r0=float(r0), r_inf=float(r_inf), tau=float(tau),
-                            servo_range=float(servo_range), coverage=ratio(tau))
+                            servo_range=float(servo_range), coverage=ratio(tau), nominal_servo=bool(nominal_servo))
 
 
 @dataclass(frozen=True)
@@ -146,6 +193,8 @@ class MultiUncertainPlant:
         The parameter model (re-trims, fits, validation), at ``rank_rtol``.
     unmodelled : UnmodelledWeight or None
     rank_rtol : float
+    servos : bool
+        Whether the nominal servos (:func:`servo_bank`) are in series with the controls.
     """
 
     system: UncertainSystem
@@ -153,20 +202,22 @@ class MultiUncertainPlant:
     model: UncertainModel
     unmodelled: UnmodelledWeight | None
     rank_rtol: float
+    servos: bool = False
 
     def describe(self) -> dict:
         return {"parameters": [p.describe() for p in self.model.parameters],
                 "structure": list(self.structure.describe()), "rank_rtol": self.rank_rtol,
                 "ranks": {f.name: f.rank for f in self.model.fits},
                 "unmodelled": None if self.unmodelled is None else self.unmodelled.describe(),
-                "servos_in_linear_model": False}
+                "servos_in_linear_model": self.servos}
 
 
 def multi_parameter_plant(airframe: Airframe | str, params: Mapping[str, float] | None = None, *,
                           speed: float = 0.0, direction: str | float = "forward", climb: float = 0.0,
                           subsystem: str = "lat-long", controls=None, rank_rtol: float = 1e-3,
                           unmodelled: bool = True, r0: float = 0.05, servo_range: float = 0.3,
-                          model: UncertainModel | None = None, grid=None) -> MultiUncertainPlant:
+                          servos: bool = False, model: UncertainModel | None = None,
+                          grid=None) -> MultiUncertainPlant:
     """The helicopter's uncertain plant over several airframe parameters and unmodelled actuator dynamics.
 
     Parameters
@@ -186,6 +237,9 @@ def multi_parameter_plant(airframe: Airframe | str, params: Mapping[str, float] 
         Add the input-multiplicative unmodelled-dynamics block.
     r0, servo_range : float
         Of :func:`unmodelled_dynamics_weight`.
+    servos : bool
+        Put the airframe's nominal servos (:func:`servo_bank`) in series with every input of the model, as
+        ``plant.servos = true`` designs have them; the unmodelled-dynamics weight then covers only their spread.
     model : UncertainModel, optional
         A parameter model already built (its sweep is refitted at ``rank_rtol``; saves the re-trims).
     grid : sequence of float, optional
@@ -207,9 +261,11 @@ def multi_parameter_plant(airframe: Airframe | str, params: Mapping[str, float] 
     missing = [c for c in ctl if c not in ins]
     if missing:
         raise InputError("controls", f"not inputs of the {model.subsystem} model: {missing} (inputs: {ins})")
+    if servos:
+        U = unc.series(servo_bank(af, ins, field="servos"), U)
     weight = None
     if unmodelled:
-        weight = unmodelled_dynamics_weight(af, r0=r0, servo_range=servo_range)
+        weight = unmodelled_dynamics_weight(af, r0=r0, servo_range=servo_range, nominal_servo=servos)
         n = len(ctl)
         # inputs [ctl, others] -> (I + W_I Delta_I) on ctl, identity on the others
         others = [c for c in ins if c not in ctl]
@@ -223,4 +279,4 @@ def multi_parameter_plant(airframe: Airframe | str, params: Mapping[str, float] 
         U = unc.series(mult, Gin).rename(inputs=ctl + others)
         U = U.select(inputs=ins)
     return MultiUncertainPlant(system=U, structure=U.structure, model=model, unmodelled=weight,
-                               rank_rtol=float(rank_rtol))
+                               rank_rtol=float(rank_rtol), servos=bool(servos))

@@ -36,6 +36,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "STAGE_NAMES",
+    "OPTIONAL_STAGES",
     "PipelineOptions",
     "FigureFile",
     "ModelOutcome",
@@ -53,7 +54,10 @@ __all__ = [
 
 #: The study's stages in the order they run (:data:`helirobust.study.run.STAGES` binds each to its function).
 STAGE_NAMES: tuple[str, ...] = ("model", "uncertainty", "design", "simulate", "nonlinear", "schedule",
-                                 "flight-designs", "analysis", "report")
+                                 "flight-designs", "musyn", "analysis", "report")
+#: Stages that run only when asked for (by name in ``stages``, or by their option): ``musyn``
+#: (:attr:`PipelineOptions.musyn`).
+OPTIONAL_STAGES: tuple[str, ...] = ("musyn",)
 
 #: Step metrics of one run: ``{channel: [one dict per reference step]}`` (:func:`helirobust.heli.closed_loop_metrics.
 #: result_metrics` rows as dicts).
@@ -97,6 +101,9 @@ class PipelineOptions:
     vector : bool
         Also write every figure as SVG and PDF beside its PNG (for a paper; off by default: the vector formats
         roughly triple the time spent writing figures, the largest single cost of a full run).
+    musyn : bool
+        Add the ``musyn`` stage: the hover design redesigned by mu-synthesis and compared with its H-infinity
+        start (:mod:`helirobust.study.mu_synthesis`; a few minutes; off by default).
     """
 
     out_dir: str | Path
@@ -110,6 +117,7 @@ class PipelineOptions:
     figure_width_in: float = FIG_WIDTH_IN
     multi_parameter: bool = False
     vector: bool = False
+    musyn: bool = False
 
     def __post_init__(self):
         w = self.figure_width_in
@@ -134,9 +142,12 @@ class PipelineOptions:
         object.__setattr__(self, "designs", {str(k): v for k, v in dict(self.designs).items()})
 
     def selected(self) -> tuple[str, ...]:
-        """Names of the stages that will run, in order (``report`` always)."""
-        want = set(self.stages) if self.stages is not None else set(STAGE_NAMES)
+        """Names of the stages that will run, in order (``report`` always; an optional stage when named or
+        asked for by its option)."""
+        want = set(self.stages) if self.stages is not None else set(STAGE_NAMES) - set(OPTIONAL_STAGES)
         want.add("report")
+        if self.musyn:
+            want.add("musyn")
         return tuple(name for name in STAGE_NAMES if name in want)
 
 
@@ -290,6 +301,8 @@ class RunContext(StageRun):
         self.schedule: ScheduleOutcome | None = None
         #: helirobust.study.flight_designs.FlightDesignsOutcome (that module ranks above this one)
         self.flight_designs = None
+        #: helirobust.study.mu_synthesis.MuSynthesisOutcome (that module ranks above this one)
+        self.musyn = None
         self.analysis_in_background = False
         self.analysis_job: AnalysisJob | None = None    # started by the design stage for the analysis stage
         self.claims: list[dict] = []                     # every claim of the report, for summary.json
@@ -346,4 +359,4 @@ class RunContext(StageRun):
 #: The attribute of :class:`RunContext` that holds each stage's results.
 _RESULTS: dict[str, str] = {"model": "model", "uncertainty": "uncertainty", "design": "designs",
                             "simulate": "simulations", "nonlinear": "flights", "analysis": "analyses",
-                            "schedule": "schedule", "flight-designs": "flight_designs"}
+                            "schedule": "schedule", "flight-designs": "flight_designs", "musyn": "musyn"}

@@ -13,6 +13,7 @@ from ..errors import InputError
 from .context import PipelineOptions, RunContext
 from .runner import Progress, StageRecord, StageSpec, run_stages
 from .flight_designs import stage_flight_designs
+from .mu_synthesis import stage_musyn
 from .sections import write_report
 from .stages import (stage_analysis, stage_design, stage_model, stage_nonlinear, stage_schedule, stage_simulate,
                      stage_uncertainty)
@@ -69,6 +70,8 @@ STAGES: tuple[StageSpec[RunContext], ...] = (
               stage_schedule),
     StageSpec("flight-designs", "the flight designs against the paper's on the nonlinear helicopter (beyond the paper)",
               stage_flight_designs, ("design",)),
+    StageSpec("musyn", "the hover design by mu-synthesis against its H-infinity start (beyond the paper; --musyn)",
+              stage_musyn),
     # last before the report: the worker process the design stage started has had every stage since to work in
     StageSpec("analysis", "robustness beyond the paper: mu, margins, order reduction, LQI and PID baselines, "
                           "several parameters at once", stage_analysis, ("design",)),

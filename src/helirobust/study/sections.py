@@ -18,6 +18,7 @@ from . import claims
 from ._format import disk_text, finite, fmt, modes, unit
 from .context import FigureFile, FlightOutcome, RunContext
 from .flight_designs import section_flight_designs
+from .mu_synthesis import section_musyn
 from .paper import COUNTERPART, DEPARTURES, EXTRA_DESIGNS, HISTORY_FIGURES, PAPER_DESIGNS, PAPER_EQUATION, PAPER_TABLE1
 from .runner import StageError, created_timestamp, package_versions
 from .stages import DEPARTURE_FRACTION
@@ -724,7 +725,7 @@ def _section_builders() -> tuple[tuple[str, Callable[[RunContext], Section]], ..
     """Report sections in order: (stage whose results a section shows, its builder)."""
     return (("model", _section_model), ("uncertainty", _section_uncertainty), ("design", _section_design),
             ("simulate", _section_simulation), ("nonlinear", _section_nonlinear), ("analysis", _section_analysis),
-            ("schedule", _section_schedule), ("flight-designs", section_flight_designs))
+            ("schedule", _section_schedule), ("flight-designs", section_flight_designs), ("musyn", section_musyn))
 
 
 def _report_content(ctx: RunContext, failure: StageError | None) -> ReportContent:
@@ -733,6 +734,8 @@ def _report_content(ctx: RunContext, failure: StageError | None) -> ReportConten
     for stage, build in _section_builders():
         if ctx.has(stage):
             sections.append(build(ctx))
+    if not ctx.has("musyn"):
+        sections.append(section_musyn(ctx))   # says the section exists and how to get it
     sections.append(_section_files(ctx))
     timings = {r.name: r.seconds for r in ctx.records if r.status != "skipped"}
     prov = Provenance(package_versions=package_versions(), seed=ctx.options.seed, timings_s=timings,

@@ -124,6 +124,8 @@ def _summary(ctx: RunContext, failure: StageError | None, total_s: float) -> dic
                            "flights": [f.summary() for f in o.flights]}
     if ctx.flight_designs is not None:
         out["flight_designs"] = ctx.flight_designs.summary()
+    if ctx.musyn is not None:
+        out["musyn"] = ctx.musyn.summary()
     out["figures"] = sorted(ctx.figure_files())
     out["claims"] = ctx.claims
     out["claim_counts"] = {which: {v: sum(1 for c in ctx.claims if c[f"verdict_{which}"]["status"] == v)

@@ -27,6 +27,7 @@ from .. import subsystems
 from ..airframe import Airframe, load_airframe
 from ..linearize import Linearization, linearize
 from ..trim import TrimPoint, trim
+from ..uncertain_plant import servo_bank
 from .config import _ROLES, AirframePlant, DesignConfig, FilePlant
 from .plant_file import _sysname
 
@@ -40,25 +41,15 @@ def with_servos(G: control.StateSpace, airframe: Airframe) -> control.StateSpace
     nonlinear loop (:mod:`helirobust.heli.flight`). States ``servo_<control>`` (position, rad) and
     ``servo_rate_<control>`` are appended after ``G``'s.
     """
-    a = airframe.actuators
-    if a is None:
-        raise InputError("plant.servos", f"airframe {airframe.name!r} has no actuator block")
+    S = servo_bank(airframe, G.input_labels)
     Ag, Bg, Cg, Dg, _ = ss_data(G)
+    As, Bs, Cs = (np.asarray(M, dtype=float) for M in (S.A, S.B, S.C))
     controls = list(G.input_labels)
     n, m = Ag.shape[0], len(controls)
-    # servo i: x1' = x2, x2' = wn^2 (c - x1) - 2 zeta wn x2; the plant sees x1
-    As, Bs = np.zeros((2 * m, 2 * m)), np.zeros((2 * m, m))
-    for i, c in enumerate(controls):
-        wn, z = (a.tail_servo_wn, a.tail_servo_zeta) if c == "delta_p" else (a.servo_wn, a.servo_zeta)
-        As[2 * i, 2 * i + 1] = 1.0
-        As[2 * i + 1, 2 * i], As[2 * i + 1, 2 * i + 1] = -wn ** 2, -2 * z * wn
-        Bs[2 * i + 1, i] = wn ** 2
-    Cs = np.zeros((m, 2 * m))
-    Cs[np.arange(m), 2 * np.arange(m)] = 1.0
     A = np.block([[Ag, Bg @ Cs], [np.zeros((2 * m, n)), As]])
     B = np.vstack([np.zeros((n, m)), Bs])
     C = np.hstack([Cg, Dg @ Cs])
-    states = list(G.state_labels) + [f"servo{k}_{c}" for c in controls for k in ("", "_rate")]
+    states = list(G.state_labels) + list(S.state_labels)
     return named_ss(A, B, C, np.zeros_like(Dg), 0.0, inputs=controls, outputs=list(G.output_labels),
                     states=states, name=G.name)
 
