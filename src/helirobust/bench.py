@@ -1281,15 +1281,14 @@ def bench_studio(problem: HoverProblem, settings: BenchSettings) -> CaseResult:
 
 
 def bench_musyn(problem: HoverProblem, settings: BenchSettings) -> CaseResult:
-    """``musyn``: the whole D-K iteration on the hover plant with the multi-parameter uncertainty."""
-    from helirobust.heli.uncertain_plant import multi_parameter_plant
+    """``musyn``: the whole D-K iteration of the ``hover-musyn`` preset (the hover design on the model with its
+    servos) with the multi-parameter uncertainty."""
+    from helirobust.heli.mu_design import design_plant
 
-    design = problem.design
-    p = design.config.plant
-    ms = MuSynthesisSettings()
-    plant = multi_parameter_plant(p.airframe, ms.parameters, speed=p.speed, direction=p.direction_deg,
-                                  climb=p.climb, subsystem=p.subsystem, rank_rtol=ms.rank_rtol, r0=ms.r0,
-                                  servo_range=ms.servo_range)
+    config = load_design_config("hover-musyn")
+    design = run_design(config)
+    ms = config.synthesis.musyn
+    plant = design_plant(config, ms)
     level = 1.0 if ms.performance_level == "weights" else design.gamma
     P = mu_generalized_plant(plant.system, design.generalized_plant.spec, level)
     load = _load()
@@ -1306,8 +1305,9 @@ def bench_musyn(problem: HoverProblem, settings: BenchSettings) -> CaseResult:
     return CaseResult(
         "musyn", t_ours.wall_s, t_ours.cpu_s, "none", None, None, None, None, agree, float("nan"), "< 30 s",
         _meets(t_ours.cpu_s, 30.0, "time"), _meets(t_ours.wall_s, 30.0, "time"), t_ours.runs, 0, load,
-        f"D-K iteration of the hover design, Delta = {blocks} + performance; {ms.n_frequencies} frequencies, "
-        f"D-scales of order {ms.order}, at most {ms.max_iter} iterations; {len(its)} iterations ({res.stop_reason}); "
+        f"D-K iteration of hover-musyn (hover on the model with its servos), Delta = {blocks} + performance; "
+        f"{ms.n_frequencies} frequencies, D-scales of order {ms.order} (max {ms.max_order}), at most {ms.max_iter} "
+        "iterations; {len(its)} iterations ({res.stop_reason}); "
         "no Python peer does mu-synthesis; agree: the peak mu falls below the H-infinity design's and lower <= upper "
         "in every iteration; memory not traced (one run)",
         {"iterations": [i.summary() for i in its], "peak_upper": res.peak_upper, "peak_lower": res.peak_lower,
