@@ -132,6 +132,14 @@ def test_weight_with_the_nominal_servo_covers_only_its_spread():
     w20 = np.abs((wt.tau * 20j + 0.05) / (wt.tau / 2.0 * 20j + 1))
     whole = unmodelled_dynamics_weight(af, r0=0.05, servo_range=0.1)
     assert 0.1 < w20 < 0.15 and np.abs((whole.tau * 20j + 0.05) / (whole.tau / 2.0 * 20j + 1)) > 1.0
+    # with a transport delay each member is also covered delayed (closed form e^{-j omega d})
+    wd = unmodelled_dynamics_weight(af, r0=0.05, r_inf=2.5, servo_range=0.1, nominal_servo=True, delay_s=0.01)
+    Wd = np.abs((wd.tau * s + 0.05) / (wd.tau / 2.5 * s + 1))
+    for wn in (36.0 * 0.9, 36.0, 36.0 * 1.1):
+        assert np.all(np.abs(_servo(wn, 0.5, s) * np.exp(-0.01 * s) / _servo(36.0, 0.5, s) - 1) <= Wd * (1 + 1e-9))
+    assert wd.tau > wt.tau and wd.describe()["delay_s"] == 0.01
+    with pytest.raises(InputError):
+        unmodelled_dynamics_weight(af, delay_s=-0.01)
 
 
 def test_plant_with_servos_is_the_model_in_series_with_them(plant):
@@ -163,7 +171,8 @@ def test_settings_defaults_and_errors():
     for table, field in (({"bogus": 1}, "synthesis.musyn.bogus"), ({"order": -1}, "synthesis.musyn.order"),
                          ({"parameters": {"mass.m": -0.1}}, "synthesis.musyn.parameters.mass.m"),
                          ({"omega_min": 10.0, "omega_max": 1.0}, "synthesis.musyn.omega_max"),
-                         ({"performance_level": "loose"}, "synthesis.musyn.performance_level")):
+                         ({"performance_level": "loose"}, "synthesis.musyn.performance_level"),
+                         ({"delay_s": 0.5}, "synthesis.musyn.delay_s"), ({"r_inf": 1.0}, "synthesis.musyn.r_inf")):
         with pytest.raises(ConfigError) as exc:
             parse_musyn_settings(table)
         assert exc.value.field == field

@@ -1307,7 +1307,7 @@ def bench_musyn(problem: HoverProblem, settings: BenchSettings) -> CaseResult:
         _meets(t_ours.cpu_s, 30.0, "time"), _meets(t_ours.wall_s, 30.0, "time"), t_ours.runs, 0, load,
         f"D-K iteration of hover-musyn (hover on the model with its servos), Delta = {blocks} + performance; "
         f"{ms.n_frequencies} frequencies, D-scales of order {ms.order} (max {ms.max_order}), at most {ms.max_iter} "
-        "iterations; {len(its)} iterations ({res.stop_reason}); "
+        f"iterations; {len(its)} iterations ({res.stop_reason}); "
         "no Python peer does mu-synthesis; agree: the peak mu falls below the H-infinity design's and lower <= upper "
         "in every iteration; memory not traced (one run)",
         {"iterations": [i.summary() for i in its], "peak_upper": res.peak_upper, "peak_lower": res.peak_lower,

@@ -24,7 +24,8 @@ uncertain plant, and checks the result by means independent of the iteration:
    power-iteration lower bound, ``omega = 0`` added), for the H-infinity and the mu controller alike.
 4. **Order reduction** (:func:`reduce_mu_controller`): balanced truncation (unstable part kept) to the lowest
    order whose closed loop is stable and whose exact robust-performance mu peak stays within ``reduction_tol``
-   (default 5 %) of the full-order one, each order verified on the full uncertainty.
+   (default 5 %) of the full-order one, and below 1 when the full-order one is, each order verified on the full
+   uncertainty.
 """
 
 from __future__ import annotations
@@ -181,7 +182,8 @@ def reduce_mu_controller(U: UncertainSystem, spec: MixsynSpec, K: control.StateS
                          full: RobustPerformanceCheck, omega, *, tol: float, rng: np.random.Generator,
                          orders=None) -> ReducedController:
     """Balanced truncation of ``K`` to decreasing orders; the lowest order with a stable loop and an exact
-    robust-performance mu peak within ``1 + tol`` of ``full`` is kept (docs/robustness.md)."""
+    robust-performance mu peak within ``1 + tol`` of ``full`` (and below 1 when ``full`` is) is kept
+    (docs/robustness.md)."""
     n = K.nstates
     if orders is None:
         orders = sorted({max(1, int(round(n * f))) for f in (0.75, 0.5, 0.35, 0.25)}, reverse=True)
@@ -196,7 +198,8 @@ def reduce_mu_controller(U: UncertainSystem, spec: MixsynSpec, K: control.StateS
         except (NumericalError, InputError) as exc:
             rows.append({"order": r, "stable": False, "rp_peak_upper": None, "meets": False, "note": str(exc)})
             break
-        meets = chk.peak_upper <= full.peak_upper * (1.0 + tol)
+        # within the tolerance, and robust performance kept where the full-order controller has it
+        meets = chk.peak_upper <= full.peak_upper * (1.0 + tol) and (full.peak_upper >= 1.0 or chk.peak_upper < 1.0)
         rows.append({"order": r, "stable": True, "rp_peak_upper": chk.peak_upper,
                      "nominal_performance": chk.nominal_performance, "meets": bool(meets)})
         if not meets:
@@ -321,7 +324,7 @@ def design_plant(config: DesignConfig, settings: MuSynthesisSettings) -> MultiUn
     return multi_parameter_plant(af, settings.parameters, speed=p.speed, direction=p.direction_deg, climb=p.climb,
                                  subsystem=p.subsystem, controls=p.controls, rank_rtol=settings.rank_rtol,
                                  unmodelled=settings.unmodelled, r0=settings.r0, servo_range=settings.servo_range,
-                                 servos=p.servos)
+                                 r_inf=settings.r_inf, delay_s=settings.delay_s, servos=p.servos)
 
 
 def run_mu_design(config: DesignConfig, *, rng: np.random.Generator | None = None,

@@ -14,7 +14,9 @@ by mu-synthesis (:mod:`helirobust.heli.mu_design`):
   Sec. 7.4 and 8.2.3), ``W_I(s) = (tau s + r0) / ((tau / r_inf) s + 1)`` with ``r0`` the low-frequency gain
   uncertainty (default 5 %), ``r_inf = 2`` (a lag past 90 degrees makes ``|S - 1|`` reach 2) and the smallest
   ``tau`` for which ``|W_I(j omega)| >= |S_k(j omega) / S_0(j omega) - 1|`` on a dense grid for the servo ``S_k``
-  with its natural frequency scaled by ``1 - servo_range``, 1 and ``1 + servo_range``. The nonlinear simulator
+  with its natural frequency scaled by ``1 - servo_range``, 1 and ``1 + servo_range``, each with and without a
+  transport delay ``delay_s`` (default 0: none; the 100 Hz flight computer's sample and hold delays the
+  commands by half a sample on average, a sample with its computation). The nonlinear simulator
   has servos (second order, ``servo_wn`` = 36 rad/s, ``servo_zeta`` = 0.5 [G15, 'Actuators']; the published
   swashplate lead-lag ``(s/servo_zero + 1)/(s/servo_pole + 1)`` only when asked for):
 
@@ -121,6 +123,8 @@ class UnmodelledWeight:
         s; ``|W_I|`` crosses 1 near ``1 / tau`` rad/s.
     servo_range : float
         Relative range of the servo natural frequency covered.
+    delay_s : float
+        Transport delay covered (s).
     coverage : float
         ``max_k max_omega |S_k(j omega) / S_0(j omega) - 1| / |W_I(j omega)|`` over the servo family (at most 1).
     nominal_servo : bool
@@ -134,21 +138,26 @@ class UnmodelledWeight:
     servo_range: float
     coverage: float
     nominal_servo: bool = False
+    delay_s: float = 0.0
 
     def describe(self) -> dict:
         return {"form": "(tau s + r0) / ((tau / r_inf) s + 1)", "r0": self.r0, "r_inf": self.r_inf,
                 "tau_s": self.tau, "crossover_rad_s": 1.0 / self.tau, "servo_range": self.servo_range,
+                "delay_s": self.delay_s,
                 "coverage": self.coverage,
                 "covers": ("the servo bandwidth spread about the nominal servo of the model" if self.nominal_servo
-                           else "the whole servo (the model has none) with its lead-lag and bandwidth range")}
+                           else "the whole servo (the model has none) with its lead-lag and bandwidth range")
+                + (f" and a {1000 * self.delay_s:g} ms delay" if self.delay_s > 0 else "")}
 
 
 def unmodelled_dynamics_weight(airframe: Airframe, *, r0: float = 0.05, r_inf: float = 2.0,
-                               servo_range: float = 0.3, nominal_servo: bool = False) -> UnmodelledWeight:
+                               servo_range: float = 0.3, nominal_servo: bool = False,
+                               delay_s: float = 0.0) -> UnmodelledWeight:
     """The smallest first-order input-multiplicative weight covering the servos (see the module docstring).
 
     With ``nominal_servo`` the model has the nominal second-order servo (:func:`servo_bank`) and the weight
     covers ``|S_k / S_0 - 1|``, the bandwidth spread only; without, it covers ``|S_k - 1|`` with the lead-lag.
+    ``delay_s`` adds each member delayed, ``|S_k e^{-j omega delay_s} / S_0 - 1|``.
     """
     if not (0.0 < r0 < 1.0):
         raise InputError("r0", f"must be in (0, 1), got {r0!r}")
@@ -156,13 +165,16 @@ def unmodelled_dynamics_weight(airframe: Airframe, *, r0: float = 0.05, r_inf: f
         raise InputError("r_inf", f"must exceed 1, got {r_inf!r}")
     if not (0.0 <= servo_range < 1.0):
         raise InputError("servo_range", f"must be in [0, 1), got {servo_range!r}")
+    if not (0.0 <= delay_s <= 0.1):
+        raise InputError("delay_s", f"must be in [0, 0.1] s, got {delay_s!r}")
     w = _COVER_OMEGA
     s = 1j * w
     need = np.zeros_like(w)
     S0 = np.ravel(servo_model(airframe, lag=False)(s)) if nominal_servo else 1.0
     for scale in (1.0 - servo_range, 1.0, 1.0 + servo_range):
         S = servo_model(airframe, scale, lag=not nominal_servo)
-        need = np.maximum(need, np.abs(np.ravel(S(s)) / S0 - 1.0))
+        for d in ((0.0, delay_s) if delay_s > 0 else (0.0,)):
+            need = np.maximum(need, np.abs(np.ravel(S(s)) * np.exp(-s * d) / S0 - 1.0))
 
     def ratio(tau):
         return float(np.max(need / np.abs((tau * s + r0) / (tau / r_inf * s + 1.0))))
@@ -176,7 +188,8 @@ def unmodelled_dynamics_weight(airframe: Airframe, *, r0: float = 0.05, r_inf: f
     tau = hi
     W = control.ss(control.tf([tau, r0], [tau / r_inf, 1.0]))
     return UnmodelledWeight(weight=W, r0=float(r0), r_inf=float(r_inf), tau=float(tau),
-                            servo_range=float(servo_range), coverage=ratio(tau), nominal_servo=bool(nominal_servo))
+                            servo_range=float(servo_range), coverage=ratio(tau), nominal_servo=bool(nominal_servo),
+                            delay_s=float(delay_s))
 
 
 @dataclass(frozen=True)
@@ -216,7 +229,7 @@ def multi_parameter_plant(airframe: Airframe | str, params: Mapping[str, float] 
                           speed: float = 0.0, direction: str | float = "forward", climb: float = 0.0,
                           subsystem: str = "lat-long", controls=None, rank_rtol: float = 1e-3,
                           unmodelled: bool = True, r0: float = 0.05, servo_range: float = 0.3,
-                          servos: bool = False, model: UncertainModel | None = None,
+                          r_inf: float = 2.0, delay_s: float = 0.0, servos: bool = False, model: UncertainModel | None = None,
                           grid=None) -> MultiUncertainPlant:
     """The helicopter's uncertain plant over several airframe parameters and unmodelled actuator dynamics.
 
@@ -235,7 +248,7 @@ def multi_parameter_plant(airframe: Airframe | str, params: Mapping[str, float] 
         Relative rank tolerance of each parameter's affine term (smaller singular values are dropped).
     unmodelled : bool
         Add the input-multiplicative unmodelled-dynamics block.
-    r0, servo_range : float
+    r0, servo_range, r_inf, delay_s : float
         Of :func:`unmodelled_dynamics_weight`.
     servos : bool
         Put the airframe's nominal servos (:func:`servo_bank`) in series with every input of the model, as
@@ -265,7 +278,8 @@ def multi_parameter_plant(airframe: Airframe | str, params: Mapping[str, float] 
         U = unc.series(servo_bank(af, ins, field="servos"), U)
     weight = None
     if unmodelled:
-        weight = unmodelled_dynamics_weight(af, r0=r0, servo_range=servo_range, nominal_servo=servos)
+        weight = unmodelled_dynamics_weight(af, r0=r0, r_inf=r_inf, servo_range=servo_range,
+                                            nominal_servo=servos, delay_s=delay_s)
         n = len(ctl)
         # inputs [ctl, others] -> (I + W_I Delta_I) on ctl, identity on the others
         others = [c for c in ins if c not in ctl]

@@ -11,6 +11,8 @@ multi-parameter uncertainty (:mod:`helirobust.heli.mu_design`, docs/robustness.m
     unmodelled = true        # input-multiplicative unmodelled dynamics (covers the servos)
     r0 = 0.05                # its low-frequency relative size
     servo_range = 0.3        # the servo natural frequency range its weight covers (+-30 %)
+    r_inf = 2.0              # its high-frequency relative size
+    delay_s = 0.0            # s, a transport delay it covers too (the flight computer's sample and hold)
     performance_level = "weights"   # "weights": ||z/w|| < 1, the weights' bounds; "gamma": < the H-inf gamma
     order = 2                # D-scale order, or "auto" (one order for all), or "per-block"
     max_order = 4            # highest order "auto" and "per-block" try
@@ -40,7 +42,7 @@ from ...errors import ConfigError
 from ..uncertain_plant import DEFAULT_PARAMETERS as DEFAULT_MUSYN_PARAMETERS
 
 __all__ = ["MuSynthesisSettings", "parse_musyn_settings", "DEFAULT_MUSYN_PARAMETERS"]
-_KEYS = ("parameters", "rank_rtol", "unmodelled", "r0", "servo_range", "performance_level", "order", "max_order",
+_KEYS = ("parameters", "rank_rtol", "unmodelled", "r0", "servo_range", "r_inf", "delay_s", "performance_level", "order", "max_order",
          "max_iter", "tol", "gamma_rel", "omega_min", "omega_max", "n_frequencies", "check_frequencies",
          "reduction_tol", "time_limit_s")
 _LEVELS = ("weights", "gamma")
@@ -55,6 +57,8 @@ class MuSynthesisSettings:
     unmodelled: bool = True
     r0: float = 0.05
     servo_range: float = 0.3
+    r_inf: float = 2.0
+    delay_s: float = 0.0
     performance_level: str = "weights"
     order: int | str = 2
     max_order: int = 4
@@ -71,7 +75,8 @@ class MuSynthesisSettings:
     def to_dict(self) -> dict[str, Any]:
         """The ``[synthesis.musyn]`` table (JSON- and TOML-ready)."""
         return {"parameters": dict(self.parameters), "rank_rtol": self.rank_rtol, "unmodelled": self.unmodelled,
-                "r0": self.r0, "servo_range": self.servo_range, "performance_level": self.performance_level,
+                "r0": self.r0, "servo_range": self.servo_range, "r_inf": self.r_inf, "delay_s": self.delay_s,
+                "performance_level": self.performance_level,
                 "order": self.order, "max_order": self.max_order, "max_iter": self.max_iter, "tol": self.tol,
                 "gamma_rel": self.gamma_rel, "omega_min": self.omega_min, "omega_max": self.omega_max,
                 "n_frequencies": self.n_frequencies, "check_frequencies": self.check_frequencies,
@@ -108,6 +113,8 @@ def parse_musyn_settings(table: Mapping[str, Any], source: str | None = None) ->
         unmodelled=get_bool(table, "unmodelled", f, source, True),
         r0=get_number(table, "r0", f, source, 0.05, positive=True, hi=0.99),
         servo_range=get_number(table, "servo_range", f, source, 0.3, nonnegative=True, hi=0.9),
+        r_inf=get_number(table, "r_inf", f, source, 2.0, lo=1.01, hi=10.0),
+        delay_s=get_number(table, "delay_s", f, source, 0.0, nonnegative=True, hi=0.1),
         performance_level=get_str(table, "performance_level", f, source, "weights", choices=_LEVELS),
         order=order,
         max_order=get_int(table, "max_order", f, source, 4, lo=0, hi=8),
