@@ -158,6 +158,18 @@ def test_plant_with_servos_is_the_model_in_series_with_them(plant):
     np.testing.assert_allclose(freqresp(sp.system.evaluate(vals), W), ref, rtol=1e-8, atol=1e-12 * np.abs(ref).max())
 
 
+def test_sampled_loop_radius_of_a_first_order_loop():
+    """G = 1/s, K = -k (design form: u = k e, e = r - y): the ZOH loop is x+ = (1 - k T) x, radius |1 - k T|
+    (closed form), stable below k = 2/T and unstable above although the continuous loop is stable for any k."""
+    from helirobust.heli.mu_design import sampled_loop_radius
+    from helirobust.robust.plant import named_ss
+
+    G = named_ss([[0.0]], [[1.0]], [[1.0]], [[0.0]], 0.0, inputs=["u"], outputs=["y"])
+    for k, T in ((50.0, 0.01), (250.0, 0.01), (250.0, 0.002)):
+        K = named_ss(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), [[k]], 0.0, inputs=["e_y"], outputs=["u"])
+        assert sampled_loop_radius(G, K, 1.0 / T) == pytest.approx(abs(1 - k * T), rel=1e-9)
+
+
 # ------------------------------------------------------------------------------------------------------------
 # Settings
 # ------------------------------------------------------------------------------------------------------------

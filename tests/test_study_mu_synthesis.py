@@ -54,6 +54,7 @@ def _outcome() -> MuSynthesisOutcome:
                                {"order": 40, "stable": True, "rp_peak_upper": 0.998, "meets": True},
                                {"order": 28, "stable": True, "rp_peak_upper": 1.2, "meets": False}]},
         "margins": {"hinf": _margins(0.7), "mu": _margins(0.6)},
+        "sampled_loop": {"rate_hz": 100.0, "hinf": 0.9998, "mu": 1.16},
         "worst_case_flights": [_flight("hinf at hinf_worst_case", 0.02), _flight("mu at hinf_worst_case", 0.01),
                                _flight("hinf at mu_worst_case", 0.03), _flight("mu at mu_worst_case", 0.015)],
         "controller_order": 40, "full_controller_order": 80, "time_s": 100.0,
@@ -74,6 +75,7 @@ def test_the_section_sets_the_hinf_start_against_the_mu_design():
     assert rows["controller order"] == ("16", "80, reduced to 40 (verified)")
     assert rows["verified μ of the reduced controller"][1] == "0.998"   # the lowest order that met the tolerance
     assert rows["multiloop disk margin α at the plant input"] == ("0.7", "0.6")
+    assert rows["nominal loop sampled at 100 Hz (ZOH): spectral radius (< 1 stable)"] == ("0.9998", "1.1600")
     flown = rows["nonlinear flight at the μ design's worst case: tracking RMS (rad)"]
     assert flown[0].startswith("theta 0.03") and flown[1].startswith("theta 0.015")
     assert [r[0] for r in iterations.rows] == [1, 2]

@@ -132,6 +132,10 @@ def _print_musyn(m: dict) -> None:
     r = m["reduction"]
     if r is not None:
         print(f"  controller order {r['full_order']} reduced to {r['order']} (verified on the full uncertainty)")
+    sd = m.get("sampled_loop")
+    if sd is not None:
+        print(f"  nominal loop sampled at {fmt(sd['rate_hz'])} Hz (ZOH), spectral radius (< 1: stable): H-infinity "
+              f"{fmt(sd['hinf'], '.4g')}, mu design {fmt(sd['mu'], '.4g')}")
     for f in m["worst_case_flights"]:
         rms = ", ".join(f"{ch} {fmt(v, '.3g')} {UNITS.get(ch, '')}".rstrip() for ch, v in f["tracking_rms"].items())
         print(f"  nonlinear flight, {f['label']}: {f['status']}, tracking RMS {rms}")

@@ -48,6 +48,7 @@ from ..robust.plant import GeneralizedPlant, named_ss, reorder
 from ..robust.reduction import reduce
 from ..robust.structure import Block, BlockStructure
 from ..robust.uncertain import UncertainSystem
+from .baselines import feedback_form
 from .design import AirframePlant, DesignConfig, DesignResult, run_design
 from .design.musyn_settings import MuSynthesisSettings
 from .robustness import loop_margins, margins_brief, uncertain_generalized_plant, uncertain_loop
@@ -63,7 +64,12 @@ __all__ = [
     "mu_synthesis_design",
     "design_plant",
     "run_mu_design",
+    "FLIGHT_RATE_HZ",
+    "sampled_loop_radius",
 ]
+
+#: Rate (Hz) of the flight computer that the nonlinear flights run a continuous controller at (ZOH).
+FLIGHT_RATE_HZ = 100.0
 
 
 def _scale_outputs(sys: control.StateSpace, start: int, count: int, factor: float) -> tuple[np.ndarray, ...]:
@@ -155,6 +161,32 @@ def robust_performance_check(U: UncertainSystem, spec: MixsynSpec, K: control.St
                                   structure=rp_st, time_s=time.perf_counter() - t0)
 
 
+def sampled_loop_radius(G: control.StateSpace, K: control.StateSpace, rate_hz: float = FLIGHT_RATE_HZ) -> float:
+    """Spectral radius of the nominal loop of ``G`` and ``K`` (design form) run as the flights run it: the plant
+    behind a zero-order hold and the controller discretized by ZOH at ``rate_hz`` (Franklin, Powell & Workman,
+    *Digital Control of Dynamic Systems*, 3rd ed., Sec. 6.2); below 1 the sampled loop is stable. A continuous
+    design that relies on dynamics beyond the Nyquist rate (controller poles far above it become one-sample
+    delays) has a stable continuous loop and a radius above 1."""
+    from scipy.linalg import expm
+
+    Ky = feedback_form(K)
+    Gy = reorder(G, list(K.output_labels), list(Ky.input_labels), field_name="plant")
+    dt = 1.0 / float(rate_hz)
+
+    def zoh(sys):
+        A, B = np.asarray(sys.A, dtype=float), np.asarray(sys.B, dtype=float)
+        n, m = A.shape[0], B.shape[1]
+        E = expm(np.block([[A, B], [np.zeros((m, n + m))]]) * dt)
+        return E[:n, :n], E[:n, n:], np.asarray(sys.C, dtype=float), np.asarray(sys.D, dtype=float)
+
+    Ag, Bg, Cg, Dg = zoh(Gy)
+    if np.any(Dg):
+        raise InputError("G", "the sampled loop needs a strictly proper plant")
+    Ak, Bk, Ck, Dk = zoh(Ky)
+    A = np.block([[Ag + Bg @ Dk @ Cg, Bg @ Ck], [Bk @ Cg, Ak]])
+    return float(np.max(np.abs(np.linalg.eigvals(A))))
+
+
 @dataclass(frozen=True)
 class ReducedController:
     """Order reduction of the mu controller, each order verified on the full uncertainty.
@@ -229,6 +261,9 @@ class MuDesign:
     margins : dict or None
         ``{"hinf": ..., "mu": ...}``: the smallest disk and classical margins of each controller on the nominal
         plant (:func:`helirobust.heli.robustness.loop_margins`), when the plant was given.
+    sampled : dict or None
+        ``{"rate_hz": ..., "hinf": ..., "mu": ...}``: :func:`sampled_loop_radius` of each controller, when the
+        plant was given.
     worst_case_flights : tuple
         Nonlinear flights at the worst cases (:func:`helirobust.heli.worst_case_flight.design_worst_case_flights`),
         empty until flown.
@@ -250,6 +285,7 @@ class MuDesign:
     time_s: float
     margins: dict | None = None
     worst_case_flights: tuple = ()
+    sampled: dict | None = None
 
     def summary(self) -> dict:
         """JSON-ready record (``design.json["musyn"]``)."""
@@ -261,6 +297,7 @@ class MuDesign:
                              "improved": bool(self.mu_check.peak_upper < self.hinf_check.peak_upper)},
             "reduction": None if self.reduced is None else self.reduced.summary(),
             "margins": self.margins,
+            "sampled_loop": self.sampled,
             "worst_case_flights": [f.summary() for f in self.worst_case_flights],
             "controller_order": self.controller.nstates, "full_controller_order": self.full_controller.nstates,
             "time_s": self.time_s,
@@ -305,9 +342,12 @@ def mu_synthesis_design(plant, spec: MixsynSpec, K_hinf: control.StateSpace, lev
     K_final = red.controller if red is not None else K
     margins = None if G is None else {"hinf": margins_brief(loop_margins(G, K_hinf, rng=rng)),
                                       "mu": margins_brief(loop_margins(G, K_final, rng=rng))}
+    sampled = None if G is None else {"rate_hz": FLIGHT_RATE_HZ, "hinf": sampled_loop_radius(G, K_hinf),
+                                      "mu": sampled_loop_radius(G, K_final)}
     return MuDesign(musyn=res, controller=K_final, full_controller=K, level=float(level), hinf_check=hinf_check,
                     mu_check=mu_check,
-                    reduced=red, plant=plant, settings=settings, time_s=time.perf_counter() - t0, margins=margins)
+                    reduced=red, plant=plant, settings=settings, time_s=time.perf_counter() - t0, margins=margins,
+                    sampled=sampled)
 
 
 def design_plant(config: DesignConfig, settings: MuSynthesisSettings) -> MultiUncertainPlant:

@@ -182,6 +182,10 @@ def _comparison_rows(m: dict, hinf_order: int) -> tuple:
         rows.append(("smallest loop-at-a-time phase margin at the plant input (°)",
                      fmt(mg["hinf"]["input"]["phase_margin_deg_min"]),
                      fmt(mg["mu"]["input"]["phase_margin_deg_min"])))
+    sd = m.get("sampled_loop")
+    if sd:
+        rows.append((f"nominal loop sampled at {fmt(sd['rate_hz'])} Hz (ZOH): spectral radius (< 1 stable)",
+                     f"{sd['hinf']:.4f}", f"{sd['mu']:.4f}"))
     flights = {f["label"]: f for f in m.get("worst_case_flights") or ()}
     for case, what in (("hinf_worst_case", "the H∞ start's"), ("mu_worst_case", "the μ design's")):
         if any(k.endswith(case) for k in flights):
