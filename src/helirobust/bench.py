@@ -145,7 +145,6 @@ from helirobust.heli.flight.loop_setup import (DEFAULT_CONTROLLER_RATE_HZ, DEFAU
 from helirobust.heli.model import N_AUX  # noqa: E402
 from helirobust.heli.signals import NONLINEAR_STATES  # noqa: E402
 from helirobust.heli.design import DesignResult, build_weights, load_design_config, run_design  # noqa: E402
-from helirobust.heli.design.musyn_settings import MuSynthesisSettings  # noqa: E402
 from helirobust.heli.mu_design import mu_generalized_plant  # noqa: E402
 from helirobust.heli.scenarios import Scenario, load_scenario  # noqa: E402
 from helirobust.heli.loop_model import LoopModel, loop_from_design  # noqa: E402

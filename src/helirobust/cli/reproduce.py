@@ -1,6 +1,7 @@
 """``helirobust reproduce``: the whole paper in one command (what ``make run`` runs).
 
-``reproduce [--out DIR] [--seed N] [--quick] [--quiet] [--multi-parameter] [--musyn]`` runs :func:`helirobust.study.run_pipeline`: model,
+``reproduce [--out DIR] [--seed N] [--quick] [--quiet] [--multi-parameter] [--musyn]`` runs
+:func:`helirobust.study.run_pipeline`: model,
 trim and linearization, uncertainty (paper Figs 2-4), the hover and translation H-infinity designs and their
 verification (Figs 7-9), linear, uncertain and nonlinear simulations (Figs 10-21, Table 1), the robustness
 analysis, and writes ``DIR/report.html``, ``DIR/summary.json`` (docs/summary-schema.md)

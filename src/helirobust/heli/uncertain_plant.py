@@ -229,8 +229,8 @@ def multi_parameter_plant(airframe: Airframe | str, params: Mapping[str, float] 
                           speed: float = 0.0, direction: str | float = "forward", climb: float = 0.0,
                           subsystem: str = "lat-long", controls=None, rank_rtol: float = 1e-3,
                           unmodelled: bool = True, r0: float = 0.05, servo_range: float = 0.3,
-                          r_inf: float = 2.0, delay_s: float = 0.0, servos: bool = False, model: UncertainModel | None = None,
-                          grid=None) -> MultiUncertainPlant:
+                          r_inf: float = 2.0, delay_s: float = 0.0, servos: bool = False,
+                          model: UncertainModel | None = None, grid=None) -> MultiUncertainPlant:
     """The helicopter's uncertain plant over several airframe parameters and unmodelled actuator dynamics.
 
     Parameters

@@ -28,7 +28,7 @@ from ..heli.mu_design import run_mu_design
 from ..heli.worst_case_flight import design_worst_case_flights
 from ..report import Figure, Prose, Section, Table
 from ._format import fmt
-from .context import FigureFile, RunContext
+from .context import RunContext
 
 __all__ = ["MUSYN_DESIGN", "QUICK_SETTINGS", "MuSynthesisOutcome", "musyn_config", "stage_musyn",
            "section_musyn"]

@@ -42,9 +42,9 @@ from ...errors import ConfigError
 from ..uncertain_plant import DEFAULT_PARAMETERS as DEFAULT_MUSYN_PARAMETERS
 
 __all__ = ["MuSynthesisSettings", "parse_musyn_settings", "DEFAULT_MUSYN_PARAMETERS"]
-_KEYS = ("parameters", "rank_rtol", "unmodelled", "r0", "servo_range", "r_inf", "delay_s", "performance_level", "order", "max_order",
-         "max_iter", "tol", "gamma_rel", "omega_min", "omega_max", "n_frequencies", "check_frequencies",
-         "reduction_tol", "time_limit_s")
+_KEYS = ("parameters", "rank_rtol", "unmodelled", "r0", "servo_range", "r_inf", "delay_s", "performance_level",
+         "order", "max_order", "max_iter", "tol", "gamma_rel", "omega_min", "omega_max", "n_frequencies",
+         "check_frequencies", "reduction_tol", "time_limit_s")
 _LEVELS = ("weights", "gamma")
 
 
