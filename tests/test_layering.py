@@ -53,6 +53,7 @@ RANKS = {
     "helirobust.robust.signal_based": 7,
     "helirobust.robust.hinf": 8,
     "helirobust.robust.loopshaping": 8,
+    "helirobust.robust.loopshaping_plant": 8,
     "helirobust.robust.conditions": 9,
     "helirobust.robust.problems": 9,
     # mu in its import order: the block layout; the bounds' pieces and the crossing; their assembly; the sweep;

@@ -210,3 +210,28 @@ def test_signal_based_weights_are_edited_like_the_others_and_travel_in_the_link(
     mixed = Session.open("hover")
     again = apply_query(Session.open("hover-velocity").design, parse_qs(mixed.link_query()))
     assert "scheme" not in again["synthesis"] and "performance" not in again["tracking"]
+
+
+def test_loop_shaping_in_the_page_saves_what_helirobust_design_makes(tmp_path):
+    from helirobust.heli.design import run_design
+    from helirobust.studio.compute import ModelCache, evaluate
+    from helirobust.studio.export import save_toml
+
+    assert "loop-shaping" in [s.name for s in schemes()]
+    hover = Session.open("hover")
+    hover.set_scheme("loop-shaping")
+    d = hover.design
+    # the mixed-sensitivity weights give way to a precompensator; no noise weights, no sample time
+    assert sorted(d["weights"]) == ["pre"] and "noise" not in d["tracking"]
+    assert "sample_time_s" not in d["synthesis"] and hover.scheme == "loop-shaping"
+    hover.edit({"weights.pre.w0": 3.0})
+    ev = evaluate(hover.config(), ModelCache())
+    eps_max, eps = ev.epsilon
+    assert eps_max == pytest.approx(1 / ev.gamma_opt) and eps >= 1 / ev.gamma * (1 - 1e-6)
+    assert all(p.bound is None for p in ev.sigma)
+    again = run_design(load_design_config(save_toml(hover.config(), tmp_path / "ls.toml")))
+    assert again.gamma == pytest.approx(ev.gamma, rel=1e-6, abs=0)
+    assert again.gamma_opt == pytest.approx(ev.gamma_opt, rel=1e-6, abs=0)
+    # back to S/KS: a valid design again, with a noise weight on each measurement
+    hover.set_scheme("S/KS")
+    assert hover.config().scheme == "S/KS" and "pre" not in hover.design["weights"]

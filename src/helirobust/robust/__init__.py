@@ -50,6 +50,8 @@ Synthesis
     hinf_suboptimal, hinfsyn
 ``loopshaping``: H-infinity loop-shaping (Glover-McFarlane) and the coprime-factor stability margin.
     LoopShapingResult, loopshaping_synthesis, ncf_margin
+``loopshaping_plant``: loop-shaping as a generalized plant at the plant's signals, and the verified design.
+    LoopShapingSpec, loopshaping_plant, loopshaping_design
 ``musyn``: mu-synthesis by D-K iteration.
     DKIteration, DStep, MusynResult, d_step, fitted_scaling_bound, musyn, pointwise_dscales, relaxed_structure,
     scaled_plant
@@ -189,6 +191,9 @@ _EXPORTS = {
     "LoopShapingResult": "loopshaping",
     "loopshaping_synthesis": "loopshaping",
     "ncf_margin": "loopshaping",
+    "LoopShapingSpec": "loopshaping_plant",
+    "loopshaping_plant": "loopshaping_plant",
+    "loopshaping_design": "loopshaping_plant",
     "Pole": "pole_table",
     "PoleTable": "pole_table",
     "pole_damping": "pole_table",

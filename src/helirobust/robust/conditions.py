@@ -44,6 +44,7 @@ from helirobust.robust.mixsyn import MixsynSpec, channel_weight
 from helirobust.robust.norms import is_stable
 from helirobust.robust.plant import named_ss, reorder
 from helirobust.robust.signal_based import SignalBasedSpec
+from helirobust.robust.loopshaping_plant import LoopShapingSpec
 
 __all__ = [
     "ROLES",
@@ -444,6 +445,9 @@ def conditions_from_result(result: HinfResult, omega=None) -> ConditionReport:
     design gamma.
     """
     spec = result.plant.spec
+    if isinstance(spec, LoopShapingSpec):  # no bounds on S, KS, T: the loop as it is
+        return loop_conditions(spec.G, result.controller, tracked=spec.tracked,
+                               extra_measurements=spec.measurements, gamma=result.gamma, omega=omega)
     if isinstance(spec, SignalBasedSpec):  # S and KS bounds from the error and control weights
         return loop_conditions(spec.G, result.controller, tracked=spec.tracked,
                                extra_measurements=spec.measurements, W1=spec.We, W2=spec.Wu,

@@ -39,15 +39,16 @@ from ..heli.scenarios import list_scenarios
 from .compute import OMEGA, RESPONSE_DURATION_S, Evaluation, ModelCache, evaluate
 from .export import export_figures, save_folder, save_toml
 from .jobs import JOBS, FamilyResult, FlightResult, Job, JobRunner, MuSweep
-from .session import (ROLES, SIGNAL_BASED, SIGNAL_ROLES, Session, apply_query, parameter_kind, parameter_range,
-                      plant_file_design, schemes, weight_forms)
+from .session import (ROLES, SHAPING_ROLES, SIGNAL_BASED, SIGNAL_ROLES, Session, apply_query, parameter_kind,
+                      parameter_range, plant_file_design, schemes, weight_forms)
 
 __all__ = ["Services", "StudioPage", "make_document"]
 
 _DIRECTIONS = ("forward", "lateral", "backward", "left")
-_ENGINE = {"S": "W1", "KS": "W2", "T": "W3", "disturbance": "Wd", "performance": "Wp", "output": "Wt"}
-#: Every weight the page edits: the mixed-sensitivity roles and the signal-based scheme's own.
-_EDITED = {**ROLES, **SIGNAL_ROLES}
+_ENGINE = {"S": "W1", "KS": "W2", "T": "W3", "disturbance": "Wd", "performance": "Wp", "output": "Wt",
+           "pre": "W1", "post": "W2"}
+#: Every weight the page edits: the mixed-sensitivity roles, the signal-based scheme's own, loop-shaping's.
+_EDITED = {**ROLES, **SIGNAL_ROLES, **SHAPING_ROLES}
 #: The page: the controls on the left, the results on the right, each root (see StudioPage._build) in its place.
 _TEMPLATE = """{% from macros import embed %}
 {% block contents %}
@@ -636,7 +637,10 @@ class StudioPage:
         self.evaluation = ev
         t = ev.timing
         self.gamma.text = (f"<span style='font-size:15px'>gamma_opt = <b class='hr-gamma-opt'>{ev.gamma_opt:.6g}</b>"
-                           f", gamma = <b class='hr-gamma-value'>{ev.gamma:.6g}</b></span> "
+                           f", gamma = <b class='hr-gamma-value'>{ev.gamma:.6g}</b>"
+                           + ("" if ev.epsilon is None else
+                              f", epsilon_max = <b class='hr-epsilon-max'>{ev.epsilon[0]:.4g}</b>, epsilon = "
+                              f"<b class='hr-epsilon'>{ev.epsilon[1]:.4g}</b>") + "</span> "
                            f"({ev.config.scheme}, controller order {ev.controller.nstates})")
         self.gamma.tags = [float(ev.gamma)]
         self.status.text = (f"design <b>{html.escape(ev.config.name)}</b>: recomputed in {1000 * t['total']:.0f} ms "

@@ -46,6 +46,7 @@ from ..heli.loop_model import LoopModel, closed_loop
 from ..heli.trim import TrimPoint
 from ..robust.freqresp import freqresp, singular_values
 from ..robust.hinf import HinfResult
+from ..robust.loopshaping_plant import LoopShapingSpec
 from ..robust.lsim import simulate
 from ..robust.margins import loop_at_a_time
 from ..robust.mixsyn import channel_weight
@@ -254,6 +255,15 @@ class Evaluation:
     def generalized_plant(self) -> GeneralizedPlant:
         return self.synthesis.plant
 
+    @property
+    def epsilon(self) -> tuple[float, float] | None:
+        """Loop-shaping designs: ``(epsilon_max, epsilon)``, the best normalized coprime factor stability margin
+        of the shaped plant and the controller's (``1/gamma_opt``, ``1/||Fl(P, K)||_inf``); else None."""
+        spec = self.synthesis.plant.spec
+        if not isinstance(spec, LoopShapingSpec) or spec.shaping is None:
+            return None
+        return spec.shaping.epsilon_max, spec.shaping.epsilon
+
     def panel(self, role: str) -> SigmaPanel:
         """The sigma panel of ``role`` (``"S"``, ``"KS"`` or ``"T"``)."""
         return {p.role: p for p in self.sigma}[role]
@@ -263,6 +273,7 @@ class Evaluation:
         return {
             "name": self.config.name, "scheme": self.config.scheme,
             "gamma_opt": self.gamma_opt, "gamma": self.gamma,
+            "epsilon": None if self.epsilon is None else {"epsilon_max": self.epsilon[0], "epsilon": self.epsilon[1]},
             "sigma": {p.role: {"weighted": p.bound is not None, "peak": float(np.max(p.sigma)),
                                "tightest_frequency_rad_s": p.tightest_frequency_rad_s,
                                "tightest_margin_db": p.tightest_margin_db,
@@ -340,6 +351,8 @@ def _role_weights(spec) -> tuple:
     ``We`` on the tracking errors ``e = r - y`` and ``Wu`` on the controls, drawn against S (``ref -> e``) and KS
     (``ref -> cmd``); T has no weight of its own there.
     """
+    if isinstance(spec, LoopShapingSpec):  # the shaping weights bound no closed-loop map
+        return None, None, None
     if hasattr(spec, "W1"):
         return spec.W1, spec.W2, spec.W3
     return spec.We, spec.Wu, None

@@ -32,6 +32,8 @@ from ..heli.design import WEIGHT_FORMS, DesignConfig, load_design_config, parse_
 __all__ = [
     "ROLES",
     "SIGNAL_ROLES",
+    "LOOP_SHAPING",
+    "SHAPING_ROLES",
     "Scheme",
     "SIGNAL_BASED",
     "schemes",
@@ -56,6 +58,12 @@ ROLES: dict[str, tuple[str, str]] = {"S": ("sensitivity S", "tracked"), "KS": ("
 SIGNAL_ROLES: dict[str, tuple[str, str]] = {"disturbance": ("input disturbance", "controls"),
                                             "performance": ("weighted outputs", "performance"),
                                             "output": ("output uncertainty", "sensed")}
+
+#: The loop-shaping scheme's shaping weights (design-file table -> what it shapes, keyed by): W1 before the
+#: plant (one per control), W2 after it (one per sensed signal; identity when absent).
+LOOP_SHAPING = "loop-shaping"
+SHAPING_ROLES: dict[str, tuple[str, str]] = {"pre": ("plant inputs (W1, precompensator)", "controls"),
+                                             "post": ("sensed signals (W2, postcompensator)", "sensed")}
 
 #: Range the controls accept for each weight parameter (the weights' own checks refuse the rest with the
 #: design's message). A parameter of a form added later gets ``_ANY_RANGE``.
@@ -89,6 +97,10 @@ _DEFAULT_WEIGHTS: dict[str, dict[str, dict[str, Any]]] = {
     "disturbance": {"constant": {"gain": 0.02}},
     "performance": {"constant": {"gain": 1.0}},
     "output": {"constant": {"gain": 0.1}},
+    # loop-shaping: near-integral action and a crossover near 2 rad/s before the plant ((2 s + 2)/(s + 0.002),
+    # paper Eq. 33 form), unit gain after it
+    "pre": {"paper": {"M": 0.5, "w0": 2.0, "A": 1e-3}, "constant": {"gain": 1.0}},
+    "post": {"constant": {"gain": 1.0}},
 }
 
 
@@ -123,7 +135,7 @@ def schemes() -> tuple[Scheme, ...]:
         roles = ("S",) + tuple(r for i, r in enumerate(others) if mask >> i & 1)
         out.append(Scheme("/".join(roles), roles))
     out = sorted(out, key=lambda s: (len(s.roles), "KS" not in s.roles))
-    return tuple(out) + (Scheme(SIGNAL_BASED, ("S", "KS")),)
+    return tuple(out) + (Scheme(SIGNAL_BASED, ("S", "KS")), Scheme(LOOP_SHAPING, ("pre",)))
 
 
 def weight_forms() -> dict[str, tuple[tuple[str, ...], dict[str, float]]]:
@@ -289,27 +301,42 @@ class Session:
     @property
     def scheme(self) -> str:
         d = self._history[self._index]
-        if d.get("synthesis", {}).get("scheme") == SIGNAL_BASED:
-            return SIGNAL_BASED
+        if d.get("synthesis", {}).get("scheme") in (SIGNAL_BASED, LOOP_SHAPING):
+            return d["synthesis"]["scheme"]
         return "/".join(r for r in ROLES if r in d.get("weights", {}))
 
     def set_scheme(self, name: str) -> dict:
         """Switch to scheme ``name`` (:func:`schemes`): add default weights for new roles, drop the others.
 
-        ``"signal-based"`` sets ``synthesis.scheme`` and keeps S and KS; leaving it drops the tables only that
-        scheme has (its disturbance and performance weights, ``tracking.performance``).
+        ``"signal-based"`` sets ``synthesis.scheme`` and keeps S and KS (adding a disturbance weight);
+        ``"loop-shaping"`` sets it, replaces the mixed-sensitivity weights by a precompensator and drops the noise
+        weights (loop-shaping has none) and the sample time (it is continuous). Leaving a scheme drops the tables
+        only it has (signal-based: its disturbance, performance and output weights, ``tracking.performance``;
+        loop-shaping: its shaping weights), and a measurement without a noise weight gets 1e-3 again.
         """
         known = {s.name: s for s in schemes()}
         if name not in known:
             raise ConfigError("scheme", f"unknown scheme {name!r} (choose from {', '.join(known)})")
         w = self._history[self._index].get("weights", {})
+        cur = self.scheme
         edits: dict[str, Any] = {}
+        if cur == SIGNAL_BASED and name != SIGNAL_BASED:
+            edits.update({"synthesis.scheme": None, **{k: None for k in _SIGNAL_BASED_ONLY}})
+        if cur == LOOP_SHAPING and name != LOOP_SHAPING:
+            edits.update({"synthesis.scheme": None, "weights.pre": None, "weights.post": None})
+            measured = self.get("tracking.measurements", [])
+            if measured and self.get("tracking.noise") is None:
+                edits["tracking.noise"] = {m: 1e-3 for m in measured}
         if name == SIGNAL_BASED:
             edits["synthesis.scheme"] = SIGNAL_BASED
             if "disturbance" not in w:  # the scheme is about input disturbances: start with one on each control
                 edits["weights.disturbance"] = default_weight("disturbance", "constant")
-        elif self.scheme == SIGNAL_BASED:
-            edits.update({"synthesis.scheme": None, **{k: None for k in _SIGNAL_BASED_ONLY}})
+        if name == LOOP_SHAPING:
+            edits["synthesis.scheme"] = LOOP_SHAPING
+            edits["tracking.noise"] = None
+            edits["synthesis.sample_time_s"] = None  # the loop-shaping design is continuous (undo brings it back)
+            if "pre" not in w:
+                edits["weights.pre"] = default_weight("pre", "paper")
         for role in ROLES:
             if role in known[name].roles and role not in w:
                 edits[f"weights.{role}"] = default_weight(role)

@@ -38,10 +38,11 @@ DESIGN_DIR = Path(__file__).parent.parent / "designs"
 #: Subsystems a design can use (paper Eqs 12-15, the whole linear model, or it with heading and height).
 SUBSYSTEMS = ("lat-long", "yaw-heave", "full", "full-nav")
 
-#: Synthesis schemes: the paper's mixed sensitivity (S/KS, S/T, S/KS/T by the weights given), or signal-based
+#: Synthesis schemes: the paper's mixed sensitivity (S/KS, S/T, S/KS/T by the weights given), signal-based
 #: H-infinity with input disturbances, noise on every sensor and weighted outputs
-#: (:mod:`helirobust.robust.signal_based`).
-SCHEMES = ("mixed-sensitivity", "signal-based")
+#: (:mod:`helirobust.robust.signal_based`), or Glover-McFarlane loop-shaping with a pre- and a postcompensator
+#: (:mod:`helirobust.robust.loopshaping_plant`).
+SCHEMES = ("mixed-sensitivity", "signal-based", "loop-shaping")
 
 #: What a design is for: ``paper`` reproduces the reference paper, ``flight`` is meant to fly.
 ROLES = ("paper", "flight")
@@ -63,10 +64,15 @@ _ROLES = {"S": ("W1", "sensitivity S", "tracked"), "KS": ("W2", "control sensiti
           "T": ("W3", "complementary sensitivity T", "tracked"),
           "disturbance": ("Wd", "input disturbance", "controls"),
           "performance": ("Wp", "weighted outputs", "performance"),
-          "output": ("Wt", "complementary sensitivity at the plant output (output uncertainty)", "sensed")}
+          "output": ("Wt", "complementary sensitivity at the plant output (output uncertainty)", "sensed"),
+          "pre": ("Wpre", "plant inputs (loop-shaping precompensator W1)", "controls"),
+          "post": ("Wpost", "sensed signals (loop-shaping postcompensator W2)", "sensed")}
 #: Weight roles of each scheme (the others are refused).
 _SCHEME_ROLES = {"mixed-sensitivity": ("S", "KS", "T"), "signal-based": ("S", "KS", "disturbance", "performance",
-                                                                       "output")}
+                                                                       "output"),
+                 "loop-shaping": ("pre", "post")}
+#: Weight tables each scheme needs.
+_SCHEME_REQUIRED = {"mixed-sensitivity": ("S",), "signal-based": ("S", "KS"), "loop-shaping": ("pre",)}
 
 _TOP_KEYS = ("name", "description", "role", "plant", "tracking", "weights", "synthesis", "schedule", "sensors")
 _SENSORS_KEYS = ("delay_s",)
@@ -199,8 +205,8 @@ class WeightSpec:
             return float(p["gain"])
         if self.form == "makeweight" and p.get("order", 1) == 1:
             return makeweight(p["dc"], (p["freq"], p["mag"]), p["hf"], dt=dt, name=name)
-        if self.form == "paper":
-            fn = performance_weight if role == "S" else control_weight
+        if self.form == "paper":  # Eq. 33 (low-pass, near-integral) on S and on a loop-shaping precompensator
+            fn = performance_weight if role in ("S", "pre") else control_weight
             return fn(p["M"], p["w0"], p["A"], dt=dt, name=name)
         return weight_from_spec(self.to_dict(), field=name, dt=dt, name=name)
 
@@ -301,13 +307,16 @@ class DesignConfig:
     plant : AirframePlant or FilePlant
     tracking : TrackingSpec
     S, KS, T : WeightSet or None
-        Weights on S (required), KS and T. In a signal-based design S weights the tracking errors and KS the
-        controls.
+        Weights on S (required, but for loop-shaping), KS and T. In a signal-based design S weights the tracking
+        errors and KS the controls.
     disturbance, performance : WeightSet or None
         Signal-based designs: the input-disturbance weight (by control) and the weight on further outputs.
     output : WeightSet or None
         Signal-based designs: the output-uncertainty weight ``Wt`` (by sensed signal, tracked or measured), which
         bounds the complementary sensitivity at the plant output (:mod:`helirobust.robust.signal_based`).
+    pre, post : WeightSet or None
+        Loop-shaping designs: the precompensator ``W1`` (by control, required) and the postcompensator ``W2``
+        (by sensed signal; identity when absent) of the shaped plant ``W2 G W1``.
     sensor_delay_s : float or None
         ``[sensors] delay_s``: the transport delay (s) of the sensors the design is meant to fly with, on every
         measurement. Nonlinear flights of the design use it where neither the caller nor the scenario names a
@@ -326,7 +335,7 @@ class DesignConfig:
     description: str
     plant: AirframePlant | FilePlant
     tracking: TrackingSpec
-    S: WeightSet
+    S: WeightSet | None
     KS: WeightSet | None
     T: WeightSet | None
     synthesis: SynthesisSpec
@@ -334,6 +343,8 @@ class DesignConfig:
     disturbance: WeightSet | None = None
     performance: WeightSet | None = None
     output: WeightSet | None = None
+    pre: WeightSet | None = None
+    post: WeightSet | None = None
     sensor_delay_s: float | None = None
     role: str = "flight"
     base_dir: str = "."
@@ -341,9 +352,10 @@ class DesignConfig:
 
     @property
     def scheme(self) -> str:
-        """``"S/KS"``, ``"S/T"``, ``"S/KS/T"`` or ``"S"`` (mixed sensitivity), or ``"signal-based"``."""
-        if self.synthesis.scheme == "signal-based":
-            return "signal-based"
+        """``"S/KS"``, ``"S/T"``, ``"S/KS/T"`` or ``"S"`` (mixed sensitivity), ``"signal-based"`` or
+        ``"loop-shaping"``."""
+        if self.synthesis.scheme in ("signal-based", "loop-shaping"):
+            return self.synthesis.scheme
         return "S" + ("/KS" if self.KS is not None else "") + ("/T" if self.T is not None else "")
 
     @property
@@ -603,6 +615,9 @@ def _parse_tracking(table, plant, source, scheme: str = "mixed-sensitivity") -> 
                                               f"most {nu} independent outputs can follow arbitrary references; track "
                                               f"at most {nu} and list the others under measurements", source)
     noise: float | tuple[tuple[str, float], ...] | None = None
+    if scheme == "loop-shaping" and "noise" in table:
+        raise ConfigError("tracking.noise", "is not used by loop-shaping (the shaped plant's output disturbance "
+                                            "already enters every sensed signal): remove it", source)
     if "noise" in table:
         value = table["noise"]
         if isinstance(value, dict):
@@ -618,7 +633,7 @@ def _parse_tracking(table, plant, source, scheme: str = "mixed-sensitivity") -> 
                           if m in value)
         else:
             noise = get_number(table, "noise", "tracking", source, positive=True)
-    elif measurements:
+    elif measurements and scheme != "loop-shaping":
         raise ConfigError("tracking.noise", f"the measurements {list(measurements)} need a noise weight: without "
                                             "noise on them the controller could use unbounded gain on noise-free "
                                             "signals (H-infinity assumption A2, D21 full row rank); give e.g. "
@@ -691,7 +706,7 @@ def _parse_weights(table, plant, tracking: TrackingSpec, dt: float | None, sourc
     if bad:
         raise ConfigError(f"weights.{bad[0]}", f"does not belong to the {scheme} scheme (its weights: "
                                                f"{', '.join(allowed)})", source)
-    check_keys(table, allowed, "weights", source, required=("S",) + (("KS",) if scheme == "signal-based" else ()))
+    check_keys(table, allowed, "weights", source, required=_SCHEME_REQUIRED[scheme])
     if scheme == "signal-based" and bool(tracking.performance) != ("performance" in table):
         raise ConfigError("weights.performance", "weights.performance and tracking.performance go together: "
                                                  "name the weighted outputs and give their weight", source)
@@ -749,6 +764,15 @@ def _parse_synthesis(table, source) -> SynthesisSpec:
     if dt is not None and dt > 1.0:
         raise ConfigError("synthesis.sample_time_s", f"must be at most 1 s (a flight computer period, e.g. 0.01 "
                                                      f"for 100 Hz), got {dt}", source)
+    if scheme == "loop-shaping" and dt is not None:
+        raise ConfigError("synthesis.sample_time_s", "is not used with scheme = 'loop-shaping' (the Glover-McFarlane "
+                                                     "controller is continuous here): remove it", source)
+    if scheme == "loop-shaping" and method == "musyn":
+        raise ConfigError("synthesis.method", "'musyn' starts from an H-infinity mixed-sensitivity or signal-based "
+                                              "design, not from loop-shaping", source)
+    if scheme == "loop-shaping" and gamma_rel <= 1.0:
+        raise ConfigError("synthesis.gamma_rel", "must be above 1 for loop-shaping (the central controller is "
+                                                 "singular at gamma_min; 1.1 is customary)", source)
     musyn = None
     if method == "musyn":
         if dt is not None:
@@ -803,7 +827,8 @@ def parse_design_config(data: Mapping[str, Any], *, source: str | None = None, b
                         KS=weights["KS"], T=weights["T"], synthesis=synthesis, source=source,
                         base_dir=str(base.resolve()), raw=copy.deepcopy(dict(data)),
                         disturbance=weights["disturbance"], performance=weights["performance"],
-                        output=weights["output"], sensor_delay_s=sensor_delay, role=role)
+                        output=weights["output"], pre=weights["pre"], post=weights["post"],
+                        sensor_delay_s=sensor_delay, role=role)
 
 
 def load_design_config(name_or_path: str | Path) -> DesignConfig:

@@ -19,7 +19,8 @@ from ...robust.conditions import ConditionCheck, ConditionReport, LoopCrossover,
 from ...robust.hinf import HinfResult, hinfsyn
 from ...robust.discretize import discretize
 from ...robust.freqresp import ss_data
-from ...robust.mixsyn import mixsyn_plant
+from ...robust.loopshaping_plant import loopshaping_design
+from ...robust.mixsyn import channel_weight, mixsyn_plant
 from ...robust.plant import GeneralizedPlant, named_ss, reorder
 from ...robust.pole_table import PoleTable, pole_table
 from ...robust.signal_based import signal_based_plant
@@ -150,6 +151,13 @@ def synthesize(config: DesignConfig, G: control.StateSpace, *, dt: float | None 
     """
     w = build_weights(config, dt=dt)
     tr = config.tracking
+    s = config.synthesis
+    if s.scheme == "loop-shaping":  # continuous only (the config refuses a sample time)
+        sensed = list(tr.tracked) + list(tr.measurements)
+        W1 = channel_weight(w["Wpre"], list(G.input_labels), "Wpre")
+        W2 = channel_weight(w["Wpost"] if w["Wpost"] is not None else 1.0, sensed, "Wpost")
+        return loopshaping_design(G, tr.tracked, tr.measurements, W1, W2, gamma_rel=s.gamma_rel,
+                                  name=_sysname(f"P_{config.name}"))
     if config.synthesis.scheme == "signal-based":
         P = signal_based_plant(G, tracked=tr.tracked, measurements=tr.measurements, We=w["W1"], Wu=w["W2"],
                                Wd=w["Wd"], Wn=tr.noise_weight(), Wp=w["Wp"], performance=tr.performance,
@@ -157,7 +165,6 @@ def synthesize(config: DesignConfig, G: control.StateSpace, *, dt: float | None 
     else:
         P = mixsyn_plant(G, tr.tracked, W1=w["W1"], W2=w["W2"], W3=w["W3"], extra_measurements=tr.measurements,
                          noise_weight=tr.noise_weight(), name=_sysname(f"P_{config.name}"))
-    s = config.synthesis
     limit = s.time_limit_s if time_limit_s is None else time_limit_s
     # a mu design starts from the H-infinity design made with SLICOT's solver
     method = "slycot" if s.method == "musyn" else s.method
