@@ -232,6 +232,11 @@ def test_loop_shaping_in_the_page_saves_what_helirobust_design_makes(tmp_path):
     again = run_design(load_design_config(save_toml(hover.config(), tmp_path / "ls.toml")))
     assert again.gamma == pytest.approx(ev.gamma, rel=1e-6, abs=0)
     assert again.gamma_opt == pytest.approx(ev.gamma_opt, rel=1e-6, abs=0)
+    # the link reopens it on the S/KS preset (no noise, no sample time there), and the preset's link it
+    back = apply_query(Session.open("hover").design, parse_qs(hover.link_query()))
+    assert Session(back).design == hover.design
+    mixed = apply_query(hover.design, parse_qs(Session.open("hover").link_query()))
+    assert Session(mixed).config().scheme == "S/KS"
     # back to S/KS: a valid design again, with a noise weight on each measurement
     hover.set_scheme("S/KS")
     assert hover.config().scheme == "S/KS" and "pre" not in hover.design["weights"]

@@ -39,8 +39,8 @@ from ..heli.scenarios import list_scenarios
 from .compute import OMEGA, RESPONSE_DURATION_S, Evaluation, ModelCache, evaluate
 from .export import export_figures, save_folder, save_toml
 from .jobs import JOBS, FamilyResult, FlightResult, Job, JobRunner, MuSweep
-from .session import (ROLES, SHAPING_ROLES, SIGNAL_BASED, SIGNAL_ROLES, Session, apply_query, parameter_kind,
-                      parameter_range, plant_file_design, schemes, weight_forms)
+from .session import (LOOP_SHAPING, ROLES, SHAPING_ROLES, SIGNAL_BASED, SIGNAL_ROLES, Session, apply_query,
+                      parameter_kind, parameter_range, plant_file_design, schemes, weight_forms)
 
 __all__ = ["Services", "StudioPage", "make_document"]
 
@@ -478,8 +478,8 @@ class StudioPage:
         edits: dict[str, Any] = {f"tracking.{key}": list(new)}
         if key == "measurements":
             noise = self.session.get("tracking.noise")
-            if isinstance(noise, dict) or noise is None:
-                noise = dict(noise or {})
+            if self.session.scheme != LOOP_SHAPING and (isinstance(noise, dict) or noise is None):
+                noise = dict(noise or {})  # loop-shaping has no noise weights
                 edits["tracking.noise"] = {m: noise.get(m, 1e-3) for m in new} if new else None
         else:
             for role in ROLES:

@@ -453,16 +453,15 @@ def apply_query(design: Mapping[str, Any], query: Mapping[str, Any]) -> dict:
     """
     out = copy.deepcopy(dict(design))
     weights: dict[str, Any] = {}
-    for key, raw in query.items():
+    items = sorted(query.items(), key=lambda kv: kv[0] != "scheme")  # the scheme first: it resets what it owns
+    for key, raw in items:
         value = raw[-1] if isinstance(raw, (list, tuple)) else raw
         value = value.decode() if isinstance(value, bytes) else str(value)
         if key == "gamma_rel":
             out.setdefault("synthesis", {})["gamma_rel"] = _number_or_text(value)
         elif key == "scheme":
-            out.setdefault("synthesis", {})["scheme"] = value
-            if value != SIGNAL_BASED:
-                out["synthesis"].pop("scheme")
-                out.get("tracking", {}).pop("performance", None)
+            # as the page switches schemes (the link's weights then replace the defaults it adds)
+            out = Session(out).set_scheme("S/KS" if value == "mixed-sensitivity" else value)
         elif key == "performance":
             outputs = _number_or_text(value)
             if not isinstance(outputs, list):
