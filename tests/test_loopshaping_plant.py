@@ -11,7 +11,7 @@ from helirobust.heli.design import parse_design_config, run_design
 from helirobust.robust.freqresp import ss_data
 from helirobust.robust.hinf import hinfsyn
 from helirobust.robust.loopshaping import loopshaping_synthesis, ncf_margin
-from helirobust.robust.loopshaping_plant import loopshaping_design, loopshaping_plant
+from helirobust.robust.loopshaping_plant import loopshaping_design, ncf_generalized_plant
 from helirobust.robust.plant import named_ss
 
 
@@ -43,7 +43,7 @@ def test_hinfsyn_on_the_plant_level_problem_finds_the_closed_form_gamma():
     # an independent method: the gamma search of hinfsyn on the same generalized plant (Riccati existence
     # tests) against the closed form sqrt(1 + rho(XZ)) of the Glover-McFarlane problem
     G, W1, W2 = _sp_example_9_3(pole=0.01)
-    P = loopshaping_plant(G, ["y"], [], W1, W2)
+    P = ncf_generalized_plant(G, ["y"], [], W1, W2)
     gamma_min = loopshaping_synthesis(G, W1=W1, gamma_rel=1.1).gamma_min
     assert hinfsyn(P, gamma_rel=1.1, rtol=1e-7).gamma_opt == pytest.approx(gamma_min, rel=1e-6)
 
@@ -51,7 +51,7 @@ def test_hinfsyn_on_the_plant_level_problem_finds_the_closed_form_gamma():
 def test_a_strictly_proper_shaping_weight_is_refused():
     G, _, W2 = _sp_example_9_3()
     with pytest.raises(WeightError, match="biproper"):
-        loopshaping_plant(G, ["y"], [], control.ss(control.tf([2.0], [1.0, 0.01])), W2)
+        ncf_generalized_plant(G, ["y"], [], control.ss(control.tf([2.0], [1.0, 0.01])), W2)
 
 
 _HOVER = {"name": "hover-ls", "plant": {"airframe": "xcell60", "speed": 0.0, "subsystem": "lat-long"},

@@ -51,7 +51,7 @@ Synthesis
 ``loopshaping``: H-infinity loop-shaping (Glover-McFarlane) and the coprime-factor stability margin.
     LoopShapingResult, loopshaping_synthesis, ncf_margin
 ``loopshaping_plant``: loop-shaping as a generalized plant at the plant's signals, and the verified design.
-    LoopShapingSpec, loopshaping_plant, loopshaping_design
+    LoopShapingSpec, ncf_generalized_plant, loopshaping_design
 ``musyn``: mu-synthesis by D-K iteration.
     DKIteration, DStep, MusynResult, d_step, fitted_scaling_bound, musyn, pointwise_dscales, relaxed_structure,
     scaled_plant
@@ -192,7 +192,7 @@ _EXPORTS = {
     "loopshaping_synthesis": "loopshaping",
     "ncf_margin": "loopshaping",
     "LoopShapingSpec": "loopshaping_plant",
-    "loopshaping_plant": "loopshaping_plant",
+    "ncf_generalized_plant": "loopshaping_plant",
     "loopshaping_design": "loopshaping_plant",
     "Pole": "pole_table",
     "PoleTable": "pole_table",

@@ -42,12 +42,12 @@ from helirobust.robust.loopshaping import LoopShapingResult, loopshaping_synthes
 from helirobust.robust.norms import hinf_norm
 from helirobust.robust.plant import GeneralizedPlant, named_ss, reorder
 
-__all__ = ["LoopShapingSpec", "loopshaping_plant", "loopshaping_design"]
+__all__ = ["LoopShapingSpec", "ncf_generalized_plant", "loopshaping_design"]
 
 
 @dataclass(frozen=True)
 class LoopShapingSpec:
-    """What :func:`loopshaping_plant` was built from (``GeneralizedPlant.spec``).
+    """What :func:`ncf_generalized_plant` was built from (``GeneralizedPlant.spec``).
 
     Attributes
     ----------
@@ -89,7 +89,7 @@ def _blkdiag(*mats):
     return out
 
 
-def loopshaping_plant(G: control.StateSpace, tracked: Sequence[str], measurements: Sequence[str],
+def ncf_generalized_plant(G: control.StateSpace, tracked: Sequence[str], measurements: Sequence[str],
                       W1: control.StateSpace, W2: control.StateSpace, *, name: str = "P") -> GeneralizedPlant:
     """The loop-shaping problem at the plant's signals (see the module docstring).
 
@@ -165,7 +165,7 @@ def loopshaping_design(G: control.StateSpace, tracked: Sequence[str], measuremen
         No stabilizing Riccati solution, or the verification fails.
     """
     t0 = time.perf_counter()
-    P = loopshaping_plant(G, tracked, measurements, W1, W2, name=name)
+    P = ncf_generalized_plant(G, tracked, measurements, W1, W2, name=name)
     t1 = time.perf_counter()
     assumptions = check_assumptions(P, raise_on_failure=False)
     sensed = list(tracked) + list(measurements)
