@@ -752,12 +752,16 @@ class StudioPage:
             self.progress.text = "no job running"
 
     def _show_job(self, job: "_JobView") -> None:
+        # the result first, then the state: the page says "done" once the result is on it (each change is a
+        # message of its own, applied in order)
+        if job.state == "done":
+            self._show_job_result(job)
         pct = int(round(100 * job.fraction))
         self.progress.text = (f"<span class='hr-job-state'>{job.name}: {job.state}</span> ({job.seconds:.1f} s)"
                               f"<br><progress max='100' value='{pct}' style='width:300px'></progress>"
                               f"<br>{html.escape(job.text)}")
-        if job.state != "done":
-            return
+
+    def _show_job_result(self, job: "_JobView") -> None:
         r = job.result
         if isinstance(r, FlightResult):
             data = _lines(r.t, {"flight": r.outputs}, "nonlinear")
