@@ -7,6 +7,7 @@ import json
 import pytest
 
 from campaign_helpers import assert_tables_equal, campaign, write_campaign
+from cli_helpers import ctrl_c_reaches_the_child
 from helirobust.campaign import load_results, summarize
 from helirobust.cli import main
 
@@ -228,7 +229,7 @@ def test_ctrl_c_of_a_local_cluster_is_one_line_and_resumable(tmp_path):
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
     proc = subprocess.Popen([sys.executable, "-m", "helirobust", "campaign", "run", str(path), "--out", str(out),
                              "--workers", "2", "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            start_new_session=True, env=env)
+                            start_new_session=True, env=env, preexec_fn=ctrl_c_reaches_the_child)
     deadline = time.monotonic() + 180
     while time.monotonic() < deadline and proc.poll() is None:
         if (out / "chunks").is_dir() and len(list((out / "chunks").glob("*.parquet"))) >= 2:

@@ -16,7 +16,7 @@ import pytest
 import helirobust
 from helirobust.cli import main
 
-from cli_helpers import assert_one_line_error
+from cli_helpers import assert_one_line_error, ctrl_c_reaches_the_child
 
 pytest.importorskip("bokeh", reason="Bokeh is not installed (pip install 'helirobust[studio]')")
 
@@ -55,7 +55,7 @@ def test_studio_serves_until_stopped(tmp_path):
     command = [sys.executable, "-X", "faulthandler", "-m", "helirobust.cli", "studio", "--no-browser",
                "--config", "translation", "--out", str(tmp_path)]
     proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=ctrl_c_reaches_the_child)
     try:
         line = proc.stdout.readline()
         assert line.startswith("helirobust studio at http://127.0.0.1:"), line + proc.stderr.read()
