@@ -306,7 +306,7 @@ def _step_errors(result, scenario: Scenario, t_stop: float) -> dict[str, float]:
         starts = list(ref.times_s)
         ends = [min(t1, t_stop) for t1 in starts[1:] + [t_stop]]
         for t0, t_end in zip(starts, ends):
-            win = (t > t_end - 0.5) & (t <= t_end)
+            win = (t >= t_end - 0.5) & (t < t_end)  # half-open: the next step's first sample is not this step's
             before = t < t0
             if not np.any(win) or t_end <= t0:
                 continue
