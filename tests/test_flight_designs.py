@@ -116,7 +116,7 @@ def _step_end_errors(design, fraction, channels, **kw):
         prev = 0.0
         for t0, t_end, value in zip(ref.times_s, ends, ref.values):
             assert t_end - t0 >= 9.0   # the scenario holds every step 9 s before the next event
-            win = (res.t > t_end - 0.5) & (res.t <= t_end)
+            win = (res.t >= t_end - 0.5) & (res.t < t_end)   # as the criteria: the next step is not in it
             errors[f"{ref.channel}@{t0:g}"] = abs(np.mean(x[win]) - value) / abs(value - prev)
             prev = value
     return res.status.name, errors
