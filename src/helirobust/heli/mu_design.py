@@ -3,11 +3,12 @@
 The H-infinity design (:mod:`helirobust.heli.design`) meets its weights nominally; with the airframe
 parameters and the unmodelled servo dynamics uncertain (:func:`helirobust.heli.uncertain_plant.multi_parameter_plant`)
 its robust performance fails. This module redesigns the controller by D-K iteration
-(:func:`helirobust.robust.musyn.musyn`) on the design's own mixed-sensitivity interconnection rebuilt around the
-uncertain plant, and checks the result by means independent of the iteration:
+(:func:`helirobust.robust.musyn.musyn`) on the design's own interconnection (mixed-sensitivity, or signal-based:
+references, input disturbances, sensor noise, weighted outputs) rebuilt around the uncertain plant, and checks the result by means independent of the iteration:
 
 1. **The uncertain generalized plant** (:func:`mu_generalized_plant`): the design's weights and wiring
-   (``uncertain_generalized_plant`` of the analysis) around ``G_p = Fu(M, Delta)``, the Delta channels first
+   (``uncertain_generalized_plant`` of the analysis for S/KS designs,
+   :func:`helirobust.robust.signal_based.uncertain_signal_based_plant` for signal-based ones) around ``G_p = Fu(M, Delta)``, the Delta channels first
    in ``w`` and ``z``, the weighted errors ``z`` scaled by ``1 / level``. With ``level`` the H-infinity design's
    gamma, robust performance mu below 1 means ``||z / w||_inf < gamma`` for every plant of the set: the
    H-infinity design's nominal level, held robustly.
@@ -43,9 +44,10 @@ from ..errors import InputError, NumericalError
 from ..robust.mixsyn import MixsynSpec
 from ..robust.mu import MuResult, mu_analysis
 from ..robust.musyn import MusynResult, musyn
-from ..robust.norms import hinf_norm
+from ..robust.norms import hinf_norm, spectral_abscissa
 from ..robust.plant import GeneralizedPlant, named_ss, reorder
 from ..robust.reduction import reduce
+from ..robust.signal_based import SignalBasedSpec, uncertain_signal_based_plant
 from ..robust.structure import Block, BlockStructure
 from ..robust.uncertain import UncertainSystem
 from .baselines import feedback_form
@@ -80,18 +82,37 @@ def _scale_outputs(sys: control.StateSpace, start: int, count: int, factor: floa
     return A, B, C, D
 
 
-def mu_generalized_plant(U: UncertainSystem, spec: MixsynSpec, level: float) -> GeneralizedPlant:
+def _interconnection(U: UncertainSystem, spec) -> tuple[UncertainSystem, list[str], list[str]]:
+    """The design's interconnection around the uncertain plant: the uncertain system (Delta channels kept) and
+    the names of its exogenous inputs ``w`` and weighted outputs ``z``, for a mixed-sensitivity
+    (:class:`~helirobust.robust.mixsyn.MixsynSpec`) or a signal-based design
+    (:class:`~helirobust.robust.signal_based.SignalBasedSpec`)."""
+    if isinstance(spec, SignalBasedSpec):
+        Pu = uncertain_signal_based_plant(U, spec)
+        w = list(spec.references) + list(spec.disturbances) + list(spec.noises) + list(spec.outputs)
+        z = [o for o in Pu.output_labels if o not in spec.measured]
+        return Pu, w, z
+    if not isinstance(spec, MixsynSpec):
+        raise InputError("spec", f"mu-synthesis takes a mixed-sensitivity or a signal-based design, got "
+                                 f"{type(spec).__name__}")
+    Pu = uncertain_generalized_plant(U, spec)
+    z = [o for o in Pu.output_labels if o.startswith(("W1_", "W2_", "W3_"))]
+    return Pu, list(spec.references) + list(spec.noises), z
+
+
+def mu_generalized_plant(U: UncertainSystem, spec: MixsynSpec | SignalBasedSpec, level: float) -> GeneralizedPlant:
     """The design's interconnection around the uncertain plant as a generalized plant for :func:`musyn`.
 
-    ``w = [Delta outputs..., references..., noises...]``, ``z = [Delta inputs..., W1_..., W2_...]`` (the weighted
-    errors divided by ``level``), ``u`` the controls, ``y`` the design's measurements.
+    ``w = [Delta outputs..., w_design...]``, ``z = [Delta inputs..., z_design... / level]``, ``u`` the controls,
+    ``y`` the design's measurements. For a mixed-sensitivity design ``w_design = [references..., noises...]``
+    and ``z_design = [W1_..., W2_..., W3_...]``; for a signal-based one ``w_design = [r_..., d_..., n_...,
+    o_...]`` and ``z_design = [We_..., Wu_..., Wp_..., t_...]``
+    (:func:`helirobust.robust.signal_based.uncertain_signal_based_plant`).
     """
     if not (math.isfinite(level) and level > 0):
         raise InputError("level", f"must be a positive performance level, got {level!r}")
-    Pu = uncertain_generalized_plant(U, spec)
+    Pu, w, z = _interconnection(U, spec)
     st = Pu.structure
-    w = list(spec.references) + list(spec.noises)
-    z = [o for o in Pu.output_labels if o.startswith(("W1_", "W2_", "W3_"))]
     rn, cn = list(st.row_names()), list(st.col_names())
     ins, outs = rn + w + list(spec.controls), cn + z + list(spec.measured)
     sysr = reorder(Pu.M, ins, outs, field_name="P_unc")
@@ -99,6 +120,20 @@ def mu_generalized_plant(U: UncertainSystem, spec: MixsynSpec, level: float) -> 
     sysn = named_ss(A, B, C, D, 0.0, inputs=ins, outputs=outs,
                     states=list(sysr.state_labels) if sysr.nstates else None, name="P_mu")
     return GeneralizedPlant(sysn, rn + w, list(spec.controls), cn + z, list(spec.measured))
+
+
+def _weighted_loop(U: UncertainSystem, spec, K: control.StateSpace) -> tuple[UncertainSystem, bool]:
+    """The uncertain closed loop ``w -> z`` of ``K`` (Delta channels kept) and whether it is nominally stable."""
+    if isinstance(spec, MixsynSpec):
+        loop = uncertain_loop(uncertain_generalized_plant(U, spec), K, spec)
+        return loop.weighted(), loop.nominally_stable
+    Pu, w, z = _interconnection(U, spec)
+    if list(K.input_labels) != list(spec.measured) or list(K.output_labels) != list(spec.controls):
+        raise InputError("controller", f"must map the design's measurements {list(spec.measured)} to its controls "
+                                       f"{list(spec.controls)}, got {list(K.input_labels)} -> "
+                                       f"{list(K.output_labels)}")
+    cl = Pu.lft_lower(K, measurements=list(spec.measured), controls=list(spec.controls), name="CL_unc")
+    return cl.select(outputs=z, inputs=w), bool(spectral_abscissa(cl.M) < 0)
 
 
 @dataclass(frozen=True)
@@ -133,28 +168,29 @@ class RobustPerformanceCheck:
                 "method": self.rp.method, "time_s": self.time_s}
 
 
-def robust_performance_check(U: UncertainSystem, spec: MixsynSpec, K: control.StateSpace, level: float, omega,
-                             *, rng: np.random.Generator) -> RobustPerformanceCheck:
+def robust_performance_check(U: UncertainSystem, spec: MixsynSpec | SignalBasedSpec, K: control.StateSpace,
+                             level: float, omega, *, rng: np.random.Generator) -> RobustPerformanceCheck:
     """Robust-performance mu of ``K`` on the uncertain plant, independently of any synthesis.
 
-    The closed loop is built by the uncertain-system LFT (``uncertain_loop``) and analysed with the exact
+    The closed loop is built by the uncertain-system LFT (``uncertain_loop`` for a mixed-sensitivity design, the
+    lower LFT of :func:`helirobust.robust.signal_based.uncertain_signal_based_plant` for a signal-based one), not
+    from the D-K iteration's matrices, and analysed with the exact
     structure: real repeated parameter blocks, the full unmodelled-dynamics block and a full performance block
     (:func:`helirobust.robust.mu.mu_analysis`, ``method="dg"``).
     """
     t0 = time.perf_counter()
-    Pu = uncertain_generalized_plant(U, spec)
-    loop = uncertain_loop(Pu, K, spec)
-    if not loop.nominally_stable:
+    weighted, stable = _weighted_loop(U, spec, K)
+    if not stable:
         raise NumericalError("the nominal closed loop is unstable: robust performance is not defined")
-    Mw = loop.weighted().M
-    st = loop.structure
-    nz = len(loop.z)
+    Mw = weighted.M
+    st = weighted.structure
+    nz, nw = weighted.noutputs, weighted.ninputs
     A, B, C, D = _scale_outputs(Mw, st.cols, nz, 1.0 / level)
     Ms = control.ss(A, B, C, D)
-    rp_st = st.concat(BlockStructure((Block.full("performance", len(loop.w), nz),)))
+    rp_st = st.concat(BlockStructure((Block.full("performance", nw, nz),)))
     rp = mu_analysis(Ms, rp_st, np.asarray(omega, dtype=float), method="dg", refine=False, rng=rng,
                      n_random_starts=1)
-    npf = float(hinf_norm(loop.nominal_weighted(), unstable="inf").value) / level
+    npf = float(hinf_norm(weighted.nominal(), unstable="inf").value) / level
     k = int(np.argmax(rp.upper))
     return RobustPerformanceCheck(rp=rp, peak_upper=float(rp.peak_upper), peak_lower=float(rp.peak_lower),
                                   peak_frequency_rad_s=float(rp.omega[k]), nominal_performance=npf,
@@ -210,7 +246,7 @@ class ReducedController:
         return {"order": self.order, "full_order": self.full_order, "rows": [dict(r) for r in self.rows]}
 
 
-def reduce_mu_controller(U: UncertainSystem, spec: MixsynSpec, K: control.StateSpace, level: float,
+def reduce_mu_controller(U: UncertainSystem, spec: MixsynSpec | SignalBasedSpec, K: control.StateSpace, level: float,
                          full: RobustPerformanceCheck, omega, *, tol: float, rng: np.random.Generator,
                          orders=None) -> ReducedController:
     """Balanced truncation of ``K`` to decreasing orders; the lowest order with a stable loop and an exact
@@ -304,7 +340,7 @@ class MuDesign:
         }
 
 
-def mu_synthesis_design(plant, spec: MixsynSpec, K_hinf: control.StateSpace, level: float,
+def mu_synthesis_design(plant, spec: MixsynSpec | SignalBasedSpec, K_hinf: control.StateSpace, level: float,
                         settings: MuSynthesisSettings, *, rng: np.random.Generator, reduce_order: bool = True,
                         G: control.StateSpace | None = None) -> MuDesign:
     """D-K iteration from the H-infinity controller, the exact verification of both, and the order reduction.
@@ -313,7 +349,7 @@ def mu_synthesis_design(plant, spec: MixsynSpec, K_hinf: control.StateSpace, lev
     ----------
     plant : MultiUncertainPlant
         The uncertain plant (:func:`helirobust.heli.uncertain_plant.multi_parameter_plant`).
-    spec : MixsynSpec
+    spec : MixsynSpec or SignalBasedSpec
         The design's interconnection (``GeneralizedPlant.spec`` of its generalized plant).
     K_hinf : control.StateSpace
         The H-infinity controller (iteration 1).

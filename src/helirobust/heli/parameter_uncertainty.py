@@ -73,15 +73,16 @@ from .uncertain_parameters import _MASS, DEFAULT_MASS_RANGE, UncertainParameter,
 
 __all__ = ["DEFAULT_FIT_DELTAS", "DEFAULT_OMEGA", "SUBSYSTEMS", "FitCheck", "ElementFit", "UncertainModel",
            "SingularValueFamily", "SigmaFigures", "fit_uncertain_model", "build_uncertain_model", "mass_uncertainty",
-           "select_subsystem", "sigma_family", "sigma_figures"]
+           "select_subsystem", "linearization_subsystem", "sigma_family", "sigma_figures"]
 
 #: Default deltas of the affine fit: the central difference between delta = -1 and +1 (nominal fixed).
 DEFAULT_FIT_DELTAS: tuple[float, ...] = (-1.0, 1.0)
 #: Default frequency grid of the singular values: 10^-2 to 10^3 rad/s, 50 points per decade.
 DEFAULT_OMEGA: np.ndarray = np.logspace(-2.0, 3.0, 251)
 DEFAULT_OMEGA.flags.writeable = False
-#: Subsystems an uncertain model can be built for (paper Eq. 10, Eqs 12-13, Eqs 14-15).
-SUBSYSTEMS: tuple[str, ...] = ("full", "lat-long", "yaw-heave")
+#: Subsystems an uncertain model can be built for (paper Eq. 10, Eqs 12-13, Eqs 14-15, and the flight designs'
+#: 12-state model with heading and height, :func:`helirobust.heli.subsystems.navigation`).
+SUBSYSTEMS: tuple[str, ...] = ("full", "lat-long", "yaw-heave", "full-nav")
 
 
 def _sorted_eig(ev: np.ndarray) -> np.ndarray:
@@ -112,7 +113,19 @@ def select_subsystem(sys: control.StateSpace, subsystem: str) -> control.StateSp
         return subsystems.lat_long(sys)
     if subsystem == "yaw-heave":
         return subsystems.yaw_heave(sys)
-    raise InputError("subsystem", f"must be one of {', '.join(SUBSYSTEMS)}, got {subsystem!r}")
+    raise InputError("subsystem", f"must be one of {', '.join(s for s in SUBSYSTEMS if s != 'full-nav')}, got "
+                                  f"{subsystem!r}")
+
+
+def linearization_subsystem(lin, subsystem: str) -> control.StateSpace:
+    """The named subsystem of a :class:`~helirobust.heli.linearize.Linearization`: :func:`select_subsystem` of its
+    10-state model, or for ``"full-nav"`` the 12-state model with heading and height
+    (:func:`helirobust.heli.subsystems.navigation` of its 14-state model)."""
+    if subsystem == "full-nav":
+        if lin.sys_full is None:
+            raise InputError("subsystem", "'full-nav' needs the 14-state linearization of a nonlinear airframe")
+        return subsystems.navigation(lin.sys_full)
+    return select_subsystem(lin.sys, subsystem)
 
 
 @dataclass(frozen=True)
@@ -352,7 +365,7 @@ def fit_uncertain_model(sweep: ParameterSweep, subsystem: str = "full", *,
     Parameters
     ----------
     sweep : ParameterSweep
-    subsystem : {"full", "lat-long", "yaw-heave"}
+    subsystem : {"full", "lat-long", "yaw-heave", "full-nav"}
     fit_deltas : sequence of float
         Nonzero grid deltas of the least-squares fit of each element's slope, with the nominal fixed (default
         ``-1, +1``, the central difference).
@@ -374,14 +387,14 @@ def fit_uncertain_model(sweep: ParameterSweep, subsystem: str = "full", *,
     for d in fd:
         if not any(abs(d - g) <= 1e-12 for g in sweep.grid):
             raise InputError("fit_deltas", f"{d:g} is not on the sweep grid {list(sweep.grid)}; add it to grid=")
-    sel = lambda s: select_subsystem(s, subsystem)  # noqa: E731
-    nominal = sel(sweep.nominal.sys)
+    sel = lambda pm: linearization_subsystem(pm.linearization, subsystem)  # noqa: E731
+    nominal = sel(sweep.nominal)
     S0 = system_matrix(nominal)
     if atol is None:
         atol = max(sweep.max_step_check(), 64.0 * np.finfo(float).eps) * float(np.linalg.norm(S0, 2))
     terms, afits = [], []
     for p in sweep.parameters:
-        systems = [sel(sweep.at(p.name, d).sys) for d in fd]
+        systems = [sel(sweep.at(p.name, d)) for d in fd]
         af = fit_affine(fd, systems, nominal=nominal)
         afits.append(af)
         terms.append((p.element, af.dA, af.dB, af.dC, af.dD))
@@ -390,13 +403,13 @@ def fit_uncertain_model(sweep: ParameterSweep, subsystem: str = "full", *,
     U = res.system
     fits = []
     for p, af, fac in zip(sweep.parameters, afits, res.factors):
-        checks = tuple(_check(U, pm.deltas, sel(pm.sys)) for pm in sweep.along(p.name))
+        checks = tuple(_check(U, pm.deltas, sel(pm)) for pm in sweep.along(p.name))
         fits.append(ElementFit(
             name=p.name, parameter=p.parameter, dA=readonly(af.dA, copy=True), dB=readonly(af.dB, copy=True),
             dC=readonly(af.dC, copy=True), dD=readonly(af.dD, copy=True), rank=fac.rank,
             singular_values=fac.singular_values, discarded=fac.discarded, tol=fac.tol, fit_deltas=fd,
             fit_rel_errors=af.rel_errors, checks=checks))
-    corners = tuple(_check(U, pm.deltas, sel(pm.sys)) for pm in sweep.corners)
+    corners = tuple(_check(U, pm.deltas, sel(pm)) for pm in sweep.corners)
     return UncertainModel(system=U, structure=U.structure, parameters=sweep.parameters, subsystem=subsystem,
                           nominal=nominal, fits=tuple(fits), corners=corners, sweep=sweep, rank_rtol=float(rtol),
                           rank_atol=float(atol))

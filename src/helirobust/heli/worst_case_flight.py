@@ -139,8 +139,9 @@ def worst_case_flight(label: str, K: control.StateSpace, base: LoopModel, plant,
 
 def design_worst_case_flights(result: DesignResult, *, seed: int = 0, quick: bool = False) -> DesignResult:
     """The worst-case flights of a mu design: the H-infinity and the mu controller each flown on the worst-case
-    airframe of the H-infinity design's verification and on that of the mu design's, on the design's realistic
-    scenario (``hover-small`` or ``translation-small``, 20 s, 8 s with ``quick``), with common sensor noise.
+    airframe of the H-infinity design's verification and on that of the mu design's, on the scenario of
+    ``[synthesis.musyn] flight_scenario`` or else the design's realistic scenario (``hover-small`` or
+    ``translation-small``), 20 s (8 s with ``quick``), with common sensor noise.
 
     Returns the result with the flights in ``result.mu.worst_case_flights`` (``design.json["musyn"]``).
     """
@@ -148,7 +149,8 @@ def design_worst_case_flights(result: DesignResult, *, seed: int = 0, quick: boo
     if md is None:
         raise InputError("result", "is not a mu design (synthesis.method = 'musyn')")
     base = loop_from_design(result)
-    sc = load_scenario(default_check_scenario(result.config.tracking.tracked))
+    name = md.settings.flight_scenario or default_check_scenario(result.config.tracking.tracked)
+    sc = load_scenario(name)
     length = min(CHECK_FLIGHT_S[bool(quick)], sc.duration_s)
     flights = []
     for case, check in (("hinf_worst_case", md.hinf_check), ("mu_worst_case", md.mu_check)):

@@ -36,11 +36,13 @@ import control
 import numpy as np
 
 from helirobust.errors import InputError, WeightError
+from helirobust.robust import uncertain as unc
 from helirobust.robust.freqresp import ss_data
 from helirobust.robust.mixsyn import channel_weight
 from helirobust.robust.plant import GeneralizedPlant, named_ss, reorder
+from helirobust.robust.uncertain import UncertainSystem
 
-__all__ = ["SignalBasedSpec", "signal_based_plant", "four_block_plant"]
+__all__ = ["SignalBasedSpec", "signal_based_plant", "four_block_plant", "uncertain_signal_based_plant"]
 
 
 @dataclass(frozen=True)
@@ -195,28 +197,49 @@ def signal_based_plant(G, *, tracked: Sequence[str], measurements: Sequence[str]
     Wp_s = channel_weight(Wp, perf, "Wp", dt) if perf else None
     Wt_s = channel_weight(Wt_k, o_ch, "Wt", dt) if o_ch else None
 
-    # Internal signal names: the plant's inputs are "ug_<c>", its outputs "g_<y>"; weights map "<x>" inputs
-    # renamed below to the signal they weight.
     g_outs = list(dict.fromkeys(sensed + perf))
     Gs = reorder(G, list(controls), g_outs, field_name="G")
     A, B, C, D, _ = ss_data(Gs)
-    blocks = [named_ss(A, B, C, D, dt, inputs=[f"ug_{c}" for c in controls], outputs=[f"g_{y}" for y in g_outs],
-                       states=[f"G_{x}" for x in Gs.state_labels] if Gs.nstates else None, name="G")]
+    plant = named_ss(A, B, C, D, dt, inputs=[f"ug_{c}" for c in controls], outputs=[f"g_{y}" for y in g_outs],
+                     states=[f"G_{x}" for x in Gs.state_labels] if Gs.nstates else None, name="G")
+    spec = SignalBasedSpec(
+        scheme=scheme, G=reorder(G, list(controls), list(sensed), field_name="G"), tracked=tracked,
+        measurements=meas, controls=controls, performance=perf, references=tuple(f"r_{t}" for t in tracked),
+        disturbances=tuple(f"d_{c}" for c in d_ch), noises=tuple(f"n_{m}" for m in n_ch),
+        errors=tuple(f"e_{t}" for t in tracked), measured=tuple([f"e_{t}" for t in tracked] + list(meas)),
+        We=We_s, Wu=Wu_s, Wr=None if Wr is None else Wr_s, Wd=Wd_s, Wn=Wn_s, Wp=Wp_s, Wt=Wt_s,
+        outputs=tuple(f"o_{s}" for s in o_ch))
+    blocks, w, z, y = _interconnection(plant, spec, dt)
+    return GeneralizedPlant.interconnect(blocks, w=w, u=list(controls), z=z, y=y, name=name, spec=spec)
 
-    def relabel(W, inputs, outputs, nm):
-        a, b, c, d, _ = ss_data(W)
-        return named_ss(a, b, c, d, dt, inputs=inputs, outputs=outputs,
-                        states=[f"{nm}_{x}" for x in W.state_labels] if W.nstates else None, name=nm)
 
+def _relabel(W: control.StateSpace, inputs: Sequence[str], outputs: Sequence[str], nm: str, dt: float
+             ) -> control.StateSpace:
+    a, b, c, d, _ = ss_data(W)
+    return named_ss(a, b, c, d, dt, inputs=list(inputs), outputs=list(outputs),
+                    states=[f"{nm}_{x}" for x in W.state_labels] if W.nstates else None, name=nm)
+
+
+def _interconnection(plant, spec: SignalBasedSpec, dt: float) -> tuple[list, list[str], list[str], list[str]]:
+    """The blocks of the signal-based loop around ``plant`` and the names ``w``, ``z``, ``y``.
+
+    ``plant`` (a StateSpace or an uncertain system) has inputs ``ug_<c>`` for every control and outputs ``g_<s>``
+    for every sensed and performance signal; the weights and channels are those of ``spec``.
+    """
+    tracked, meas, perf, controls = spec.tracked, spec.measurements, spec.performance, spec.controls
+    d_ch = tuple(d[2:] for d in spec.disturbances)
+    n_ch = tuple(n[2:] for n in spec.noises)
+    o_ch = tuple(o[2:] for o in spec.outputs)
+    Wr_s = spec.Wr if spec.Wr is not None else _identity(tracked, dt, "Wr")
     r_in = [f"r_{t}" for t in tracked]
     d_in = [f"d_{c}" for c in d_ch]
     n_in = [f"n_{m}" for m in n_ch]
     o_in = [f"o_{s}" for s in o_ch]
-    blocks.append(relabel(Wr_s, r_in, [f"rw_{t}" for t in tracked], "Wr"))
-    if Wd_s is not None:
-        blocks.append(relabel(Wd_s, d_in, [f"dw_{c}" for c in d_ch], "Wd"))
-    if Wn_s is not None:
-        blocks.append(relabel(Wn_s, n_in, [f"nw_{m}" for m in n_ch], "Wn"))
+    blocks = [plant, _relabel(Wr_s, r_in, [f"rw_{t}" for t in tracked], "Wr", dt)]
+    if spec.Wd is not None:
+        blocks.append(_relabel(spec.Wd, d_in, [f"dw_{c}" for c in d_ch], "Wd", dt))
+    if spec.Wn is not None:
+        blocks.append(_relabel(spec.Wn, n_in, [f"nw_{m}" for m in n_ch], "Wn", dt))
     # plant input = u + Wd d
     for c in controls:
         terms = [c] + ([f"dw_{c}"] if c in d_ch else [])
@@ -229,24 +252,66 @@ def signal_based_plant(G, *, tracked: Sequence[str], measurements: Sequence[str]
     for m in meas:
         terms = [f"g_{m}"] + ([f"nw_{m}"] if m in n_ch else []) + ([f"ow_{m}"] if m in o_ch else [])
         blocks.append(control.summing_junction(inputs=terms, output=m, name=f"sum_m_{m}"))
-    blocks.append(relabel(We_s, [f"et_{t}" for t in tracked], [f"We_{t}" for t in tracked], "We"))
-    blocks.append(relabel(Wu_s, list(controls), [f"Wu_{c}" for c in controls], "Wu"))
+    blocks.append(_relabel(spec.We, [f"et_{t}" for t in tracked], [f"We_{t}" for t in tracked], "We", dt))
+    blocks.append(_relabel(spec.Wu, list(controls), [f"Wu_{c}" for c in controls], "Wu", dt))
     z = [f"We_{t}" for t in tracked] + [f"Wu_{c}" for c in controls]
-    if Wp_s is not None:
-        blocks.append(relabel(Wp_s, [f"g_{p}" for p in perf], [f"Wp_{p}" for p in perf], "Wp"))
+    if spec.Wp is not None:
+        blocks.append(_relabel(spec.Wp, [f"g_{p}" for p in perf], [f"Wp_{p}" for p in perf], "Wp", dt))
         z += [f"Wp_{p}" for p in perf]
-    if Wt_s is not None:
-        blocks.append(relabel(Wt_s, o_in, [f"ow_{s}" for s in o_ch], "Wt"))
-        blocks.append(relabel(_identity(o_ch, dt, "t"), [f"g_{s}" for s in o_ch], [f"t_{s}" for s in o_ch], "T"))
+    if spec.Wt is not None:
+        blocks.append(_relabel(spec.Wt, o_in, [f"ow_{s}" for s in o_ch], "Wt", dt))
+        blocks.append(_relabel(_identity(o_ch, dt, "t"), [f"g_{s}" for s in o_ch], [f"t_{s}" for s in o_ch], "T",
+                               dt))
         z += [f"t_{s}" for s in o_ch]
-    w = r_in + d_in + n_in + o_in
-    y = [f"e_{t}" for t in tracked] + list(meas)
-    spec = SignalBasedSpec(
-        scheme=scheme, G=reorder(G, list(controls), list(sensed), field_name="G"), tracked=tracked,
-        measurements=meas, controls=controls, performance=perf, references=tuple(r_in), disturbances=tuple(d_in),
-        noises=tuple(n_in), errors=tuple(f"e_{t}" for t in tracked), measured=tuple(y), We=We_s, Wu=Wu_s,
-        Wr=None if Wr is None else Wr_s, Wd=Wd_s, Wn=Wn_s, Wp=Wp_s, Wt=Wt_s, outputs=tuple(o_in))
-    return GeneralizedPlant.interconnect(blocks, w=w, u=list(controls), z=z, y=y, name=name, spec=spec)
+    return blocks, r_in + d_in + n_in + o_in, z, list(spec.measured)
+
+
+def uncertain_signal_based_plant(U: UncertainSystem, spec: SignalBasedSpec, *, name: str = "P_unc"
+                                 ) -> UncertainSystem:
+    """The signal-based interconnection of ``spec`` around an uncertain plant, the Delta channels kept.
+
+    The same loop as :func:`signal_based_plant` (module docstring) with ``G`` replaced by ``U = Fu(M, Delta)``:
+    the weights, references, disturbances, noises and sensed signals of ``spec`` (the ``spec`` of a signal-based
+    generalized plant, built on ``U``'s nominal model). With its Delta channels closed by ``Delta = 0`` the result
+    is that plant; with them open it is the uncertain generalized plant of a robust-performance problem (main loop
+    theorem; Skogestad & Postlethwaite 2005, Sec. 8.10; Zhou, Doyle & Glover 1996, Sec. 11.3).
+
+    Parameters
+    ----------
+    U : UncertainSystem
+        Inputs include ``spec.controls``; outputs include the tracked, measured and performance signals.
+    spec : SignalBasedSpec
+    name : str
+
+    Returns
+    -------
+    UncertainSystem
+        Inputs ``[w..., u...]``, outputs ``[z..., y...]`` named as in the generalized plant of ``spec``
+        (``w = [r_<t>..., d_<c>..., n_<m>..., o_<s>...]``, ``z = [We_..., Wu_..., Wp_..., t_...]``,
+        ``y = [e_<t>..., <m>...]``); Delta channels as in ``U``.
+
+    Raises
+    ------
+    InputError
+        ``spec`` is not a :class:`SignalBasedSpec`, ``U`` is not continuous or lacks one of its signals.
+    """
+    if not isinstance(U, UncertainSystem):
+        raise InputError("U", f"expected an UncertainSystem, got {type(U).__name__}")
+    if not isinstance(spec, SignalBasedSpec):
+        raise InputError("spec", f"expected a SignalBasedSpec (GeneralizedPlant.spec of signal_based_plant), got "
+                                 f"{type(spec).__name__}")
+    if not U.isctime(strict=True):
+        raise InputError("U", "must be a continuous-time uncertain system")
+    g_outs = list(dict.fromkeys(spec.tracked + spec.measurements + spec.performance))
+    missing = ([s for s in g_outs if s not in U.output_labels]
+               + [c for c in spec.controls if c not in U.input_labels])
+    if missing:
+        raise InputError("U", f"the uncertain plant lacks the design's signals {missing}")
+    Gu = U.select(outputs=g_outs, inputs=list(spec.controls)).rename(
+        inputs=[f"ug_{c}" for c in spec.controls], outputs=[f"g_{y}" for y in g_outs], name="G")
+    blocks, w, z, y = _interconnection(Gu, spec, 0.0)
+    ins, outs = w + list(spec.controls), z + y
+    return unc.interconnect(blocks, inplist=ins, outlist=outs, inputs=ins, outputs=outs, name=name)
 
 
 def four_block_plant(G, tracked: Sequence[str], *, W1, W2, Wd, measurements: Sequence[str] = (), Wn=None,

@@ -25,6 +25,7 @@ multi-parameter uncertainty (:mod:`helirobust.heli.mu_design`, docs/robustness.m
     check_frequencies = 20   # grid of the independent mixed-mu verification (plus omega = 0)
     reduction_tol = 0.05     # allowed rise of the verified mu peak by order reduction
     time_limit_s = 300.0     # s, limit on the D-K iteration
+    flight_scenario = ""     # scenario preset of the worst-case flights; "" chooses by the tracked outputs
 
 Every key is optional; unknown keys and out-of-range values are errors naming the field.
 """
@@ -44,7 +45,7 @@ from ..uncertain_plant import DEFAULT_PARAMETERS as DEFAULT_MUSYN_PARAMETERS
 __all__ = ["MuSynthesisSettings", "parse_musyn_settings", "DEFAULT_MUSYN_PARAMETERS"]
 _KEYS = ("parameters", "rank_rtol", "unmodelled", "r0", "servo_range", "r_inf", "delay_s", "performance_level",
          "order", "max_order", "max_iter", "tol", "gamma_rel", "omega_min", "omega_max", "n_frequencies",
-         "check_frequencies", "reduction_tol", "time_limit_s")
+         "check_frequencies", "reduction_tol", "time_limit_s", "flight_scenario")
 _LEVELS = ("weights", "gamma")
 
 
@@ -71,6 +72,7 @@ class MuSynthesisSettings:
     check_frequencies: int = 20
     reduction_tol: float = 0.05
     time_limit_s: float = 300.0
+    flight_scenario: str = ""
 
     def to_dict(self) -> dict[str, Any]:
         """The ``[synthesis.musyn]`` table (JSON- and TOML-ready)."""
@@ -80,7 +82,8 @@ class MuSynthesisSettings:
                 "order": self.order, "max_order": self.max_order, "max_iter": self.max_iter, "tol": self.tol,
                 "gamma_rel": self.gamma_rel, "omega_min": self.omega_min, "omega_max": self.omega_max,
                 "n_frequencies": self.n_frequencies, "check_frequencies": self.check_frequencies,
-                "reduction_tol": self.reduction_tol, "time_limit_s": self.time_limit_s}
+                "reduction_tol": self.reduction_tol, "time_limit_s": self.time_limit_s,
+                "flight_scenario": self.flight_scenario}
 
     @property
     def omega(self) -> np.ndarray:
@@ -127,6 +130,7 @@ def parse_musyn_settings(table: Mapping[str, Any], source: str | None = None) ->
         check_frequencies=get_int(table, "check_frequencies", f, source, 20, lo=2, hi=1000),
         reduction_tol=get_number(table, "reduction_tol", f, source, 0.05, nonnegative=True, hi=1.0),
         time_limit_s=get_number(table, "time_limit_s", f, source, 300.0, positive=True),
+        flight_scenario=get_str(table, "flight_scenario", f, source, ""),
     )
     if s.omega_max <= s.omega_min:
         raise ConfigError(f"{f}.omega_max", f"must exceed omega_min ({s.omega_min:g}), got {s.omega_max:g}", source)
