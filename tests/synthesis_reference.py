@@ -28,17 +28,23 @@ def _closed_loop(A, B, C, D, nmeas, ncon, K):
     return Acl, Bcl, Ccl, D11 + D12 @ Z @ Dk @ D21
 
 
+def closed_loop_norm(A, B, C, D, nmeas, ncon, K) -> float:
+    """SLICOT ``AB13DD``'s H-infinity norm of ``Fl(P, K)`` (closed loop assembled here), ``inf`` when the
+    controller ``K = (Ak, Bk, Ck, Dk)`` does not stabilize."""
+    Acl, Bcl, Ccl, Dcl = _closed_loop(A, B, C, D, nmeas, ncon, K)
+    if not np.all(np.isfinite(Acl)) or np.max(np.linalg.eigvals(Acl).real) >= 0:
+        return float("inf")
+    nc = Acl.shape[0]
+    return float(slycot.ab13dd("C", "I", "N", "D", nc, Bcl.shape[1], Ccl.shape[0], Acl, np.eye(nc), Bcl, Ccl,
+                               Dcl)[0])
+
+
 def verified(A, B, C, D, nmeas, ncon, K, gamma) -> bool:
     """Whether the controller ``K = (Ak, Bk, Ck, Dk)`` stabilizes and achieves an AB13DD norm below ``gamma``
     (to 1e-8 relative)."""
-    Acl, Bcl, Ccl, Dcl = _closed_loop(A, B, C, D, nmeas, ncon, K)
-    if not np.all(np.isfinite(Acl)) or np.max(np.linalg.eigvals(Acl).real) >= 0:
-        return False
-    nc = Acl.shape[0]
-    norm = slycot.ab13dd("C", "I", "N", "D", nc, Bcl.shape[1], Ccl.shape[0], Acl, np.eye(nc), Bcl, Ccl, Dcl)[0]
     # The central controller at gamma achieves a norm just below gamma (all-pass-like near the optimum); 1e-8 of
     # slack for the rounding of AB13DD keeps every bracket end within 1e-8 of a proven bound.
-    return bool(norm < gamma * (1.0 + 1e-8))
+    return bool(closed_loop_norm(A, B, C, D, nmeas, ncon, K) < gamma * (1.0 + 1e-8))
 
 
 def achievable(P, gamma) -> bool:

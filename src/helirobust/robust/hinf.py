@@ -969,19 +969,25 @@ class _Riccati:
 def _psd_verdict(name: str, sol: _CareSolution) -> tuple[np.ndarray, float, str | None, bool]:
     """Decide ``X >= 0`` for one Riccati solution: ``(eigenvalues, tolerance, failure or None, contested)``.
 
-    Passed when ``lambda_min >= -tol`` with ``tol = max(1e-9 max(1, ||X||_2), min(acc, ||X||_2 / 2))`` (the cheap
-    rounding estimate; the cap keeps the large negative eigenvalue of an ``X`` beyond its blow-up from passing).
-    Otherwise the bound of :meth:`_CareSolution.error_bound` decides: a negative eigenvalue beyond it (or beyond
-    half of ``||X||_2``) fails for certain; one within it is contested, for the search to settle by building a
-    controller.
+    Passed when ``lambda_min >= -tol`` with ``tol = 1e-9 max(1, ||X||_2)``. A negative eigenvalue beyond the
+    rounding bounds of ``X`` (the cheap estimate ``acc``, then :meth:`_CareSolution.error_bound`), or beyond half
+    of ``||X||_2``, fails for certain; one within them is contested: passed if :meth:`_CareSolution.psd_repair`
+    certifies the projection onto the PSD cone, otherwise left for the search to settle by building a
+    controller and verifying it.
+
+    A rounding *bound* is never a pass tolerance: on a badly conditioned Hamiltonian the bounds are pessimistic
+    by many orders of magnitude (on a D-scaled hover plant, 72 states, ``||H~||_1 ~ 1e6``: ``acc = 9e4`` against
+    ``||X||_2 = 1.5e5``, while the computed ``X`` is PSD to ``1e-12`` above the optimum), and passing every
+    ``lambda_min >= -acc`` accepted ``X`` with ``lambda_min = -1.2e3`` well below the optimum (false feasible
+    answers at 0.74 where no controller exists below 1.03).
     """
     e = np.linalg.eigvalsh(sol.X) if sol.X.size else np.zeros(1)
     n2 = max(1.0, -float(e[0]), float(e[-1]))
-    tol = max(1e-9 * n2, min(sol.acc, 0.5 * n2))
+    tol = 1e-9 * n2
     if e[0] >= -tol:
         return e, tol, None, False
     why = f"{name} is not positive semidefinite (lambda_min = {e[0]:.3g})"
-    contested = -e[0] < 0.5 * n2 and -e[0] <= sol.error_bound()
+    contested = -e[0] < 0.5 * n2 and (-e[0] <= sol.acc or -e[0] <= sol.error_bound())
     if contested:
         Xp = sol.psd_repair()
         if Xp is not None:  # the projection is the stabilizing solution: X >= 0 holds
@@ -1008,6 +1014,7 @@ def _riccati_pair(N: _Normalized, gamma: float) -> _Riccati:
     Rt = N.DDt.copy()
     Rt[:N.p1, :N.p1] -= g2 * np.eye(N.p1)
     contested: list[str] = []
+    psd_signed: list[tuple[int, float]] = []  # the signed pole indicator of a contested PSD failure
 
     def solve(A, B, Q, RR, S, axis_index):
         try:
@@ -1029,6 +1036,7 @@ def _riccati_pair(N: _Normalized, gamma: float) -> _Riccati:
             raise _Infeasible(why, signed=(0, 1.0 / float(ex[0])))
         if why is not None:
             contested.append(why)
+            psd_signed.append((0, 1.0 / float(ex[0])))
     sy = solve(N.A.T, N.Cn.T, N.Qy, Rt, N.Sy_, 4)
     ey = toly = None
     if sy is not None:
@@ -1037,6 +1045,7 @@ def _riccati_pair(N: _Normalized, gamma: float) -> _Riccati:
             raise _Infeasible(why, signed=(1, 1.0 / float(ey[0])))
         if why is not None:
             contested.append(why)
+            psd_signed.append((1, 1.0 / float(ey[0])))
     if sx is None or sy is None:
         raise _Infeasible("; ".join(contested), contested=True)
     X, Y = sx.X, sy.X
@@ -1054,7 +1063,9 @@ def _riccati_pair(N: _Normalized, gamma: float) -> _Riccati:
     ind = (inv_x, inv_y, 1.0 - math.sqrt(rho) / gamma, sx.gap * sx.gap, sy.gap * sy.gap)
     ric = _Riccati(X=X, Y=Y, R=R, Rt=Rt, rho=rho, indicators=ind)
     if contested:
-        raise _Infeasible("; ".join(contested), contested=True, ric=ric)
+        # the signed indicator serves the search if no controller settles this gamma as feasible
+        raise _Infeasible("; ".join(contested), contested=True, ric=ric,
+                          signed=psd_signed[0] if psd_signed else None)
     return ric
 
 
