@@ -119,3 +119,28 @@ def test_reference_optimum_and_both_methods(dscaled_hover):
         r = hinfsyn(P, method=method)
         assert SB_LO * (1 - 1e-6) <= r.gamma_opt <= hi * (1 + 1e-4)
         assert r.checks.closed_loop_stable and r.checks.norm_within_gamma
+
+
+@pytest.mark.slow  # about 15 verified syntheses of the 72-state plant
+def test_acceptance_check_recovers_from_a_false_feasible(dscaled_hover, monkeypatch):
+    """The second line of defence: gamma_opt stands only if a controller near it is verified. With the old PSD
+    rule re-created here (a negative eigenvalue within the cheap rounding estimate passed), the existence test
+    accepts 0.7414 again; no controller at 1.05 x 0.7414 verifies, so the search resumes above it with every
+    feasible verdict proven by a verified controller, and ends within 0.5 % above the proven optimum."""
+    old_verdict = H._psd_verdict
+
+    def old_rule(name, sol):
+        e = np.linalg.eigvalsh(sol.X)
+        n2 = max(1.0, -float(e[0]), float(e[-1]))
+        tol = max(1e-9 * n2, min(sol.acc, 0.5 * n2))
+        return (e, tol, None, False) if e[0] >= -tol else old_verdict(name, sol)
+
+    monkeypatch.setattr(H, "_psd_verdict", old_rule)
+    P = dscaled_hover
+    r = hinfsyn(P)
+    assert any(g < 0.75 and ok for g, ok in r.history)  # the faulty test did pass a gamma far below the optimum
+    assert SB_LO * (1 - 1e-6) <= r.gamma_opt <= REF_HI * 1.005
+    A, B, C, D = _matrices(P)
+    K = r.controller
+    norm = closed_loop_norm(A, B, C, D, P.nmeas, P.ncon, (K.A, K.B, K.C, K.D))
+    assert SB_LO * (1 - 1e-6) <= norm <= r.gamma * (1 + 1e-8)

@@ -29,8 +29,10 @@ Given a :class:`~helirobust.robust.plant.GeneralizedPlant` ``P``, :func:`hinfsyn
 
    **Decisions in finite precision.** A PSD or coupling decision within the rounding bound of its quantity
    (from the separation of the Hamiltonian's stable and anti-stable parts, LAPACK ``dtrsen``) is contested,
-   not infeasible: the search then builds a controller at that gamma and counts it feasible if the controller
-   is verified (stable closed loop, certified norm below gamma). A verified controller proves feasibility, so
+   not infeasible, and a bound is never a pass tolerance (on a badly conditioned plant it exceeds the true
+   rounding by orders of magnitude, and passing within it accepted indefinite solutions far below the
+   optimum): the search then builds a controller at that gamma and counts it feasible if the controller is
+   verified (stable closed loop, certified norm below gamma). A verified controller proves feasibility, so
    the search never reports a gamma_opt above a gamma where one exists. A gamma_opt of zero (a perfect
    controller) is detected by one test at an absolute floor, ``_GAMMA_ATOL`` times the first feasible gamma.
 3. **Controller** at the final gamma, by either
@@ -49,8 +51,10 @@ Given a :class:`~helirobust.robust.plant.GeneralizedPlant` ``P``, :func:`hinfsyn
    running off to infinity; a slightly suboptimal one is well conditioned.
 5. **Independent verification**: the closed loop ``Fl(P, K)`` is rebuilt from ``P`` and ``K``
    (:meth:`GeneralizedPlant.close`), its stability checked from its eigenvalues and its H-infinity norm
-   computed with :func:`helirobust.robust.norms.hinf_norm`; a violation raises
-   :class:`~helirobust.errors.SynthesisError`.
+   computed with :func:`helirobust.robust.norms.hinf_norm`. **Acceptance**: gamma_opt stands only if a
+   controller near it is verified; if none is, the existence test passed a gamma no closed loop achieves, and
+   the search resumes above it with every feasible verdict proven by a verified controller. A violation that
+   remains raises :class:`~helirobust.errors.SynthesisError`.
 
 **Discrete time.** A discrete plant is mapped to continuous time by the bilinear (Tustin) map
 ``z = (1 + s dt/2)/(1 - s dt/2)``, which preserves stability and every H-infinity norm of a linear-fractional
@@ -1434,6 +1438,7 @@ def hinfsyn(P: GeneralizedPlant, *, gamma: float | None = None, gamma_rel: float
     settled: list[float] = []  # contested gammas that a verified controller showed feasible
     signed: dict[float, tuple[int, float]] = {}  # infeasible gamma -> (indicator, its negative value)
     n_secant = [0]  # two-sided secant steps taken (at most 8, then the other rules)
+    strict = [False]  # after a failed acceptance: a gamma is feasible only with a verified controller
     last_kept: list = ["", 0]  # which end of the bracket the last steps kept, and how many times in a row
 
     def check_time():
@@ -1459,6 +1464,9 @@ def hinfsyn(P: GeneralizedPlant, *, gamma: float | None = None, gamma_rel: float
                 signed[g] = exc.signed
             history.append((g, ok))
             return ok
+        if strict[0] and not _settle(A, B, C, D, dims, normal, g, ric):
+            history.append((g, False))
+            return False
         history.append((g, True))
         indicators[g] = ric.indicators
         return True
@@ -1537,16 +1545,40 @@ def hinfsyn(P: GeneralizedPlant, *, gamma: float | None = None, gamma_rel: float
         lo_s, hi_s = lo + 1e-3 * (hi - lo), hi - 1e-3 * (hi - lo)
         return min(max(root, lo_s), hi_s), False
 
+    def close_bracket(lo: float, hi: float) -> tuple[float, float]:
+        """Close ``[lo, hi]`` (``lo`` infeasible, ``hi`` feasible) to ``hi/lo - 1 <= rtol``.
+
+        Interpolation is switched off for good, leaving plain bisection, after 6 interpolation steps, after two
+        in a row that land infeasible (the estimate overshoots), or after a closing step that lands feasible
+        (the estimate was off by more than rtol): at most a few solves more than bisection."""
+        stalled = False
+        n_interp = 0
+        misses = 0
+        n_secant[0] = 0
+        last_kept[:] = ["", 0]
+        while hi / max(lo, 1e-300) - 1.0 > rtol:
+            stalled = stalled or n_interp >= 6 or misses >= 2
+            g, kind = next_gamma(lo, hi, stalled)
+            ok = feasible(g)
+            kept = "lo" if ok else "hi"  # the end that did not move
+            last_kept[:] = [kept, last_kept[1] + 1 if last_kept[0] == kept else 1]
+            if ok:
+                hi = g
+            else:
+                lo = g
+            if kind == "interp":
+                n_interp += 1
+                misses = 0 if ok else misses + 1
+            elif kind == "close" and ok:
+                stalled = True
+        return lo, hi
+
     t1 = time.perf_counter()
     bound = normal.bound  # feedthrough_gamma_bound(P), from the normalized continuous plant
     if gamma is not None:
         gamma_opt = gamma
         gamma_lower = bound
         design_gamma = gamma
-        K = design(design_gamma)
-        if K is None:
-            raise SynthesisError(f"no stabilizing controller achieves gamma = {gamma:.6g} (the feedthrough bound "
-                                 f"is {bound:.6g}); try a larger gamma or let hinfsyn search (gamma=None)")
     else:
         lo = max(bound, 0.0 if gamma_min is None else _check_param("gamma_min", gamma_min, 0.0, lo_strict=False))
         gmax = (1e8 * max(1.0, bound)) if gamma_max is None else _check_param("gamma_max", gamma_max, 0.0)
@@ -1590,69 +1622,79 @@ def hinfsyn(P: GeneralizedPlant, *, gamma: float | None = None, gamma_rel: float
                     hi = g
                 else:
                     lo = g
-        # Interpolation (dgkf) is switched off for good, leaving plain bisection, after 6 interpolation steps,
-        # after two in a row that land infeasible (the estimate overshoots), or after a closing step that lands
-        # feasible (the estimate was off by more than rtol): at most a few solves more than bisection.
-        stalled = False
-        n_interp = 0
-        misses = 0
-        n_secant[0] = 0
-        last_kept[:] = ["", 0]
-        while not floor_hit and hi / max(lo, 1e-300) - 1.0 > rtol:
-            stalled = stalled or n_interp >= 6 or misses >= 2
-            g, kind = next_gamma(lo, hi, stalled)
-            ok = feasible(g)
-            kept = "lo" if ok else "hi"  # the end that did not move
-            last_kept[:] = [kept, last_kept[1] + 1 if last_kept[0] == kept else 1]
-            if ok:
-                hi = g
-            else:
-                lo = g
-            if kind == "interp":
-                n_interp += 1
-                misses = 0 if ok else misses + 1
-            elif kind == "close" and ok:
-                stalled = True
+        if not floor_hit:
+            lo, hi = close_bracket(lo, hi)
         gamma_opt, gamma_lower = hi, lo
         design_gamma = gamma_rel * gamma_opt
     t_bis = time.perf_counter() - t1
-    t_final0 = time.perf_counter()
-    if gamma is None:
-        K = design(design_gamma)
-        if K is None:
-            raise SynthesisError(f"the final solve at gamma = {design_gamma:.6g} failed although gamma_opt = "
-                                 f"{gamma_opt:.6g} was feasible: numerical trouble; try the other method or a "
-                                 "larger gamma_rel")
-    Kss = _controller_ss(*K, dt, P)
-    t_final = time.perf_counter() - t_final0
+    t_final = t_ver = 0.0
 
-    # ---- independent verification in the plant's own time domain --------------------------------------
-    t2 = time.perf_counter()
-    CL, sa, nr, err = _verify(P, Kss, design_gamma, dt, norm_tol)
-    method_used = method
-    # Neither verified: the other solver at the same gamma, then both a little higher. SB10AD and the central
-    # controller of the existence test round differently on badly conditioned plants (e.g. D-scaled ones, where
-    # the achieved norm jumps by 1e-3 between gammas 1e-6 apart); the search's gamma_opt stands, the design gamma
-    # moves up by at most 0.5 %.
-    if err is not None:
-        other = "dgkf" if method == "slycot" else "slycot"
-        attempts = [(design_gamma, other)] + [(design_gamma * f, m) for f in (1.0005, 1.002, 1.005)
-                                              for m in (method, other)]
-        for g_try, m_try in attempts:
-            solves += 1
-            try:
-                K2 = _SOLVERS[m_try](A, B, C, D, *dims, g_try, normal=normal)
-                ok2 = _closed_loop_ok(A, B, C, D, *dims, K2)
-            except (_Infeasible, NumericalError, np.linalg.LinAlgError):
-                ok2 = False
-            history.append((g_try, ok2))
-            if not ok2:
-                continue
-            Kss2 = _controller_ss(*K2, dt, P)
-            CL2, sa2, nr2, err2 = _verify(P, Kss2, g_try, dt, norm_tol)
-            if err2 is None:
-                Kss, CL, sa, nr, err, method_used, design_gamma = Kss2, CL2, sa2, nr2, None, m_try, g_try
-                break
+    def final(design_gamma: float):
+        """The controller at ``design_gamma`` and its independent verification in the plant's own time domain:
+        ``(Kss, CL, sa, nr, err, method, gamma)``, ``err`` None when verified. If neither verifies, the other
+        solver at the same gamma, then both a little higher: SB10AD and the central controller of the existence
+        test round differently on badly conditioned plants (e.g. D-scaled ones, where the achieved norm jumps by
+        1e-3 between gammas 1e-6 apart); the design gamma moves up by at most 0.5 %."""
+        nonlocal solves, t_final, t_ver
+        t_final0 = time.perf_counter()
+        K = design(design_gamma)
+        if K is not None:
+            Kss = _controller_ss(*K, dt, P)
+        t_final += time.perf_counter() - t_final0
+        if K is None:
+            if gamma is not None:
+                raise SynthesisError(f"no stabilizing controller achieves gamma = {gamma:.6g} (the feedthrough "
+                                     f"bound is {bound:.6g}); try a larger gamma or let hinfsyn search (gamma=None)")
+            return None, None, None, None, (
+                f"the final solve at gamma = {design_gamma:.6g} failed although gamma_opt = {gamma_opt:.6g} was "
+                "feasible: numerical trouble; try the other method or a larger gamma_rel"), method, design_gamma
+        t2 = time.perf_counter()
+        CL, sa, nr, err = _verify(P, Kss, design_gamma, dt, norm_tol)
+        method_used = method
+        if err is not None:
+            other = "dgkf" if method == "slycot" else "slycot"
+            attempts = [(design_gamma, other)] + [(design_gamma * f, m) for f in (1.0005, 1.002, 1.005)
+                                                  for m in (method, other)]
+            for g_try, m_try in attempts:
+                solves += 1
+                try:
+                    K2 = _SOLVERS[m_try](A, B, C, D, *dims, g_try, normal=normal)
+                    ok2 = _closed_loop_ok(A, B, C, D, *dims, K2)
+                except (_Infeasible, NumericalError, np.linalg.LinAlgError):
+                    ok2 = False
+                history.append((g_try, ok2))
+                if not ok2:
+                    continue
+                Kss2 = _controller_ss(*K2, dt, P)
+                CL2, sa2, nr2, err2 = _verify(P, Kss2, g_try, dt, norm_tol)
+                if err2 is None:
+                    Kss, CL, sa, nr, err, method_used, design_gamma = Kss2, CL2, sa2, nr2, None, m_try, g_try
+                    break
+        t_ver += time.perf_counter() - t2
+        return Kss, CL, sa, nr, err, method_used, design_gamma
+
+    Kss, CL, sa, nr, err, method_used, design_gamma = final(design_gamma)
+    if err is not None and gamma is None and not floor_hit:
+        # Acceptance: gamma_opt stands only if a controller near it is verified. None was: the existence test
+        # passed a gamma that no closed loop achieves (or the solvers failed there). The search resumes above
+        # the failed design gamma with every feasible verdict proven by a verified controller (_settle).
+        t1 = time.perf_counter()
+        strict[0] = True
+        indicators.clear()
+        signed.clear()
+        lo, hi = design_gamma * 1.005, None
+        g = lo
+        while hi is None and g < gmax:
+            g = min(gmax, 2.0 * g)
+            if feasible(g):
+                hi = g
+            else:
+                lo = g
+        if hi is not None:
+            lo, hi = close_bracket(lo, hi)
+            gamma_opt, gamma_lower = hi, lo
+            t_bis += time.perf_counter() - t1
+            Kss, CL, sa, nr, err, method_used, design_gamma = final(gamma_rel * gamma_opt)
     if err is not None:
         raise SynthesisError(err)
     stable, within = True, True
@@ -1668,7 +1710,6 @@ def hinfsyn(P: GeneralizedPlant, *, gamma: float | None = None, gamma_rel: float
         controller_stable=bool(ks < 0), controller_order=Kss.nstates,
         time_domain="discrete" if dt > 0 else "continuous",
     )
-    t_ver = time.perf_counter() - t2
     timing = HinfTiming(total_s=time.perf_counter() - t0, assumptions_s=t_assump, bisection_s=t_bis,
                         final_s=t_final, verification_s=t_ver, solves=solves)
     return HinfResult(controller=Kss, closed_loop=CL, gamma_opt=gamma_opt, gamma_lower=gamma_lower,
