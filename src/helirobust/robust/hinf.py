@@ -197,6 +197,8 @@ class HinfResult:
         Smallest gamma found feasible by the existence test (within ``rtol`` of the infimum, from above).
     gamma_lower : float
         Largest gamma found infeasible (or the feedthrough lower bound); ``gamma_lower <= gamma_inf <= gamma_opt``.
+        After a failed acceptance check (module docstring, step 5) the largest gamma at which no controller was
+        verified, which is not a proof that none exists there.
     gamma : float
         Gamma of the returned design (``gamma_rel * gamma_opt``, or the requested fixed gamma).
     checks : HinfChecks
