@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import helirobust
-from helirobust.heli.design.code_render import render_python
+from helirobust.heli.design.code_render import render_c, render_python
 from helirobust.heli.design.controller_code import controller_code
 from helirobust.heli.flight import LoopController, simulate_nonlinear
 from helirobust.heli.flight.external import CompiledController, simulate_nonlinear_external
@@ -210,3 +210,41 @@ def test_a_delayed_flight_matches_too(exported_hover, tmp_path):
     assert run.status == ref.status and run.n_samples == ref.n_samples
     assert _max_state_difference(run, ref) < 1e-9
     np.testing.assert_allclose(run.measurements["theta"], ref.measurements["theta"], rtol=0, atol=1e-12)
+
+
+@pytest.fixture(scope="module")
+def hover_attitude_folder(tmp_path_factory):
+    """The shipped attitude design with its velocity hold ([velocity_hold]), as ``helirobust design`` writes
+    it (continuous; its code is discretized at 100 Hz as the flight does)."""
+    from helirobust.heli.design import load_design_config, run_design, write_design
+    return write_design(run_design(load_design_config("hover-attitude")),
+                        tmp_path_factory.mktemp("hover-attitude") / "hover-attitude")
+
+
+def test_the_code_of_an_attitude_design_flies_its_velocity_hold(hover_attitude_folder, tmp_path):
+    """The exported step function of hover-attitude holds the velocity hold: flown alone (no hold in the loop
+    around it) through a pitch pulse, a centred stick and a roll pulse, it flies as the built-in flight with
+    the design's hold (the kernel's law), and the Python module as the C; without its hold the code flies
+    differently (the hold acts in the flight)."""
+    from helirobust.heli.flight.velocity_hold import VelocityHold
+    from helirobust.heli.scenarios import NoiseSpec, Reference, Scenario
+    d = helirobust.load_design(hover_attitude_folder)
+    hold = VelocityHold.from_summary(d.summary["velocity_hold"])
+    code = folder_code(hover_attitude_folder, rate_hz=100)
+    assert code.hold is not None and set(code.hold.attitudes) == {"phi", "theta"}
+    sc = Scenario(name="pulses", description="", flight="hover", duration_s=14.0, dt_s=0.01,
+                  references=(Reference("theta", (1.0, 3.0), (0.05, 0.0)), Reference("phi", (7.0, 9.0), (0.05, 0.0))),
+                  disturbances=(), noise=NoiseSpec())
+    kw = dict(trim_point=d.trim_point(), noise=False)
+    ref = simulate_nonlinear(d.airframe(), sc, LoopController(d.controller, name="K"), velocity_hold=hold, **kw)
+    run = simulate_nonlinear_external(d.airframe(), sc, CompiledController(code, tmp_path), **kw)
+    assert ref.status.value == "completed" and run.status == ref.status and run.n_samples == ref.n_samples
+    # stated tolerance (docs/exports.md): 1e-9 on every state and command
+    assert _max_state_difference(run, ref) < 1e-9
+    ns: dict = {}
+    exec(compile(render_python(code), "helirobust_controller.py", "exec"), ns)
+    py = simulate_nonlinear_external(d.airframe(), sc, ns["Controller"](), **kw)
+    assert _max_state_difference(py, run) < 1e-12
+    bare = simulate_nonlinear(d.airframe(), sc, LoopController(d.controller, name="K"), velocity_hold=None, **kw)
+    assert _max_state_difference(bare, ref) > 1e-2
+    assert "VELOCITY HOLD" in (render_c(code)["helirobust_controller.h"])

@@ -16,7 +16,8 @@ import pytest
 from helirobust.heli.airframe import load_airframe
 from helirobust.heli.design import load_design, load_design_config, run_design, write_design
 from helirobust.heli.flight import LoopController, simulate_nonlinear
-from helirobust.heli.flight.criteria import model_at_mass, output_feedback
+from helirobust.heli.flight.criteria import held_loop, model_at_mass, output_feedback
+from helirobust.heli.flight.velocity_hold import VelocityHold
 from helirobust.heli.scenarios import Disturbance, NoiseSpec, Reference, Scenario, load_scenario
 from helirobust.heli.signals import NONLINEAR_STATES
 from helirobust.heli.trim import trim
@@ -60,8 +61,11 @@ def hover_paper(flight_designs):
 
 
 def _fly(design, scenario, fraction, *, seed=0, noise=True, **kw):
+    """The exported controller flown at ``fraction`` of the mass (re-trimmed), with the design's velocity hold
+    (design.json's ``velocity_hold``) unless ``kw`` names another."""
     af0 = load_airframe("xcell60")
     af = af0.with_mass(af0.mass.m * fraction)
+    kw.setdefault("velocity_hold", VelocityHold.from_summary(design.summary.get("velocity_hold")))
     return simulate_nonlinear(af, scenario, [LoopController(design.controller, name="K")],
                               trim_point=trim(af, speed=design.config.plant.speed),
                               rng=np.random.default_rng(seed), heading_heave=False, noise=noise, **kw)
@@ -174,29 +178,54 @@ def test_attitude_steps_match_table_1_of_the_paper(hover_attitude, channel, frac
     assert m.overshoot_pct <= 14.0
 
 
-def _pulse(design, channel, fraction):
+def _pulse(design, channel, fraction, **kw):
     """The drift manoeuvre of the criteria: 0.05 rad on ``channel`` from 1 s for DRIFT_PULSE_S, then the stick
     centred for DRIFT_SETTLE_S, no noise; the horizontal speed (body u, v) over time."""
     from helirobust.heli.flight.criteria import DRIFT_PULSE_S, DRIFT_SETTLE_S
     t_off = 1.0 + DRIFT_PULSE_S
     sc = Scenario(name="pulse", description="", flight="hover", duration_s=t_off + DRIFT_SETTLE_S, dt_s=0.01,
                   references=(Reference(channel, (1.0, t_off), (0.05, 0.0)),), disturbances=(), noise=NoiseSpec())
-    res = _fly(design, sc, fraction, noise=False)
+    res = _fly(design, sc, fraction, noise=False, **kw)
     assert res.status.name == "COMPLETED"
     return res.t, np.hypot(_deviation(res, "u"), _deviation(res, "v"))
 
 
-@pytest.mark.xfail(strict=True, reason="known gap: the attitude design holds attitude, heading and height but "
-                                       "not the velocity: after a pitch manoeuvre the forward speed it built "
-                                       "decays only through the airframe's drag (and a velocity weight that "
-                                       "holds it fights the held attitude command)")
 @pytest.mark.parametrize("fraction", MASS_FRACTIONS)
 @pytest.mark.parametrize("channel", ["theta", "phi"])
 def test_attitude_design_does_not_drift_after_a_manoeuvre(hover_attitude, channel, fraction):
     """A 0.05 rad attitude command held 3 s, then the stick centred: 20 s later the horizontal speed it built is
-    back within 20 % of its peak (mean over the last 0.5 s)."""
+    back within 20 % of its peak (mean over the last 0.5 s). The design's velocity hold brakes it."""
     t, speed = _pulse(hover_attitude, channel, fraction)
     assert np.mean(speed[t > t[-1] - 0.5]) <= 0.2 * speed.max()
+
+
+@pytest.mark.parametrize("channel", ["theta", "phi"])
+def test_without_its_velocity_hold_the_attitude_design_drifts(hover_attitude, channel):
+    """The same manoeuvre with the hold switched off: the speed decays only through the airframe's drag and is
+    still above 20 % of its peak (the attitude controller alone does not hold the velocity), and the hold is
+    what the exported design carries (an outer loop well below the 1 s attitude loop)."""
+    hold = VelocityHold.from_summary(hover_attitude.summary["velocity_hold"])
+    assert hold is not None and {(a.attitude, a.velocity) for a in hold.axes} == {("theta", "u"), ("phi", "v")}
+    assert 0.1 <= hold.bandwidth_rad_s <= 0.4
+    t, speed = _pulse(hover_attitude, channel, 1.0, velocity_hold=None)
+    assert np.mean(speed[t > t[-1] - 0.5]) > 0.2 * speed.max()
+
+
+def test_the_velocity_hold_brakes_with_the_attitude_that_decelerates(hover_attitude):
+    """While the stick is centred after a pitch-up command (nose up: the helicopter flies backwards, u < 0)
+    the hold commands nose down (theta below trim) until the speed is gone: the sign comes from the model's
+    gravity term, u' = -g theta."""
+    from helirobust.heli.flight.criteria import DRIFT_PULSE_S
+    t_off = 1.0 + DRIFT_PULSE_S
+    sc = Scenario(name="pulse", description="", flight="hover", duration_s=t_off + 6.0, dt_s=0.01,
+                  references=(Reference("theta", (1.0, t_off), (0.05, 0.0)),), disturbances=(), noise=NoiseSpec())
+    res = _fly(hover_attitude, sc, 1.0, noise=False)
+    u, theta = _deviation(res, "u"), _deviation(res, "theta")
+    k = np.searchsorted(res.t, t_off)
+    assert u[k] < -0.5                              # the command built a backward speed
+    after = slice(k + 200, k + 400)                 # 2-4 s after the stick was centred
+    assert np.all(theta[after] < -0.005)            # braking: nose down
+    assert abs(u[-1]) < 0.5 * abs(u[k])
 
 
 def _loop(design, fraction):
@@ -231,11 +260,20 @@ def test_no_lightly_damped_plant_pole_is_kept_at_any_mass(flight_designs, name, 
     assert table.kept_below(0.5) == ()
 
 
+def _held(design, fraction):
+    """The loop of :func:`_loop` with the design's velocity hold engaged (the outer velocity loop closed)."""
+    Gy, Ky = _loop(design, fraction)
+    return Gy, held_loop(Ky, VelocityHold.from_summary(design.summary["velocity_hold"]))
+
+
 @pytest.mark.parametrize("fraction", MASS_FRACTIONS)
-@pytest.mark.parametrize("name", HOVER_FLIGHT)
-def test_loop_at_a_time_margins_at_the_plant_input(flight_designs, name, fraction):
-    """Gain margin >= 6 dB and phase margin >= 45 deg at each control, the others closed, at every mass."""
-    Gy, Ky = _loop(flight_designs(name), fraction)
+@pytest.mark.parametrize("name, held", [("hover-velocity", False), ("hover-attitude", False),
+                                        ("hover-attitude", True)])
+def test_loop_at_a_time_margins_at_the_plant_input(flight_designs, name, held, fraction):
+    """Gain margin >= 6 dB and phase margin >= 45 deg at each control, the others closed, at every mass; for
+    the attitude design also with its velocity hold engaged."""
+    Gy, Ky = (_held if held else _loop)(flight_designs(name), fraction)
+    assert np.max(np.linalg.eigvals(np.asarray(control.feedback(Gy, Ky, sign=+1).A)).real) < 0
     for lm in loop_at_a_time(Gy, Ky, location="input", sign=+1):
         assert lm.classical.gain_margin_db >= 6.0, lm.channel
         assert lm.classical.phase_margin_deg >= 45.0, lm.channel
@@ -249,12 +287,14 @@ _OUTPUT_GAP = pytest.mark.xfail(strict=True, reason="known gap: alpha is about 0
 @pytest.mark.slow
 @pytest.mark.parametrize("name, location", [("hover-velocity", "input"),
                                             pytest.param("hover-velocity", "output", marks=_OUTPUT_GAP),
-                                            ("hover-attitude", "input"), ("hover-attitude", "output")])
+                                            ("hover-attitude", "input"), ("hover-attitude", "output"),
+                                            ("hover-attitude-held", "input"), ("hover-attitude-held", "output")])
 @pytest.mark.parametrize("fraction", MASS_FRACTIONS)
 def test_multiloop_disk_margin(flight_designs, name, location, fraction):
     """Simultaneous independent perturbations of every channel: disk margin alpha >= 0.4 (Seiler, Packard &
-    Gahinet 2020), at the plant input and output, at every mass."""
-    Gy, Ky = _loop(flight_designs(name), fraction)
+    Gahinet 2020), at the plant input and output, at every mass (``-held``: the velocity hold engaged)."""
+    held = name.endswith("-held")
+    Gy, Ky = (_held if held else _loop)(flight_designs(name.removesuffix("-held")), fraction)
     assert multiloop_disk_margin(Gy, Ky, location=location, sign=+1).disk.alpha >= 0.4
 
 
@@ -262,8 +302,16 @@ def test_multiloop_disk_margin(flight_designs, name, location, fraction):
 @pytest.mark.parametrize("name", HOVER_FLIGHT)
 def test_a_20_ms_delay_is_tolerated(flight_designs, name, fraction):
     """The loop stays stable with a 20 ms delay on every measurement (5th-order Pade, Franklin, Powell &
-    Workman, Digital Control, Sec. 4.3), at every mass."""
-    Gy, Ky = _loop(flight_designs(name), fraction)
+    Workman, Digital Control, Sec. 4.3), at every mass; the attitude design's with its velocity hold engaged
+    too."""
+    loops = [_loop(flight_designs(name), fraction)]
+    if name == "hover-attitude":
+        loops.append(_held(flight_designs(name), fraction))
+    for Gy, Ky in loops:
+        _stable_with_delay(Gy, Ky)
+
+
+def _stable_with_delay(Gy, Ky):
     num, den = control.pade(0.02, 5)
     delay = control.append(*[control.ss(control.tf(num, den))] * Gy.noutputs)
     for loop in (Gy, delay * Gy):

@@ -94,6 +94,7 @@ RANKS = {
     "helirobust.heli.flight._kernel": 10,
     "helirobust.heli.flight.results": 10,
     "helirobust.heli.flight.controllers": 10,
+    "helirobust.heli.flight.velocity_hold": 10,  # the attitude command, velocity hold law (the design file's too)
     "helirobust.heli.flight.scheduled": 10.1,  # the scheduled controller (its own wiring)
     "helirobust.heli.flight.loop_setup": 10.6,  # it wires in the baselines' heading-heave LQI
     "helirobust.heli.flight.linear_comparison": 10.1,

@@ -68,7 +68,7 @@ def _cmd_criteria(args) -> int:
                   f"{fmt(v['overshoot_pct'], '.1f')} %")
         for a, v in m.get("drift", {}).items():
             print(f"    {a} held 3 s then centred (drift): speed peak {fmt(v['peak_speed_m_s'], '.2f')} m/s, after "
-                  f"20 s {fmt(v['end_speed_m_s'], '.2f')} m/s ({fmt(100 * v['speed_ratio'], '.0f')} % of the peak), "
+                  f"20 s {fmt(v['end_speed_m_s'], '.3f')} m/s ({fmt(100 * v['speed_ratio'], '.1f')} % of the peak), "
                   f"{fmt(v['drift_last_10s_m'], '.1f')} m drifted in the last 10 s")
     _print_loop("design model", s, s["delay_s"])
     for m in s["masses"]:
@@ -85,3 +85,6 @@ def _print_loop(label: str, loop: dict, delay_s: float) -> None:
           f"{fmt(loop['disk_alpha_output'], '.3f')}; {1000 * delay_s:g} ms delay "
           f"{'tolerated' if loop['delay_stable'] else 'NOT tolerated'}; plant poles with zeta < 0.5 kept in the "
           f"closed loop: {len(loop['kept_lightly_damped'])}")
+    held = loop.get("velocity_hold_engaged")
+    if held is not None:
+        _print_loop(f"{label}, velocity hold engaged", held, delay_s)

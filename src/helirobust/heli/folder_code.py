@@ -5,7 +5,8 @@ generates, with everything the nonlinear flight of that folder flies.
   and, where the design drives neither collective nor tail rotor (the paper's lateral-longitudinal hover
   design), the heading-heave LQI stabilizer that :func:`helirobust.heli.flight.simulate_nonlinear` adds
   (:func:`~helirobust.heli.baselines.heading_heave_stabilizer` on the linearization at the design's trim), as a
-  second block of the same step function: the code flies the helicopter alone.
+  second block of the same step function: the code flies the helicopter alone; and the design's velocity
+  hold (``[velocity_hold]``), run by the step function before the controller.
 * A schedule folder: the scheduled controller of :meth:`~helirobust.heli.schedule.LoadedSchedule.controller`
   (every point's controllers, each point's trim, the blending;
   :func:`~helirobust.heli.design.controller_code.scheduled_code`).
@@ -21,6 +22,7 @@ from .baselines import heading_heave_stabilizer
 from .design import load_design
 from .design.controller_code import ControllerCode, controller_code, scheduled_code
 from .design.exchange import build_schedule_export
+from .flight.velocity_hold import VelocityHold
 from .schedule.folder import LoadedSchedule, is_schedule_folder, load_schedule
 
 __all__ = ["folder_code", "schedule_export_data", "STABILIZED_INPUTS"]
@@ -76,4 +78,5 @@ def folder_code(folder: str | Path, *, rate_hz: float | None = None, stabilizer:
             not set(STABILIZED_INPUTS) & set(e.controller.output_labels):
         stab = heading_heave_stabilizer(d.linearization())
     return controller_code(e, rate_hz=rate_hz, stabilizer=stab,
-                           input_limits=None if af is None else af.input_limits())
+                           input_limits=None if af is None else af.input_limits(),
+                           velocity_hold=VelocityHold.from_summary(d.summary.get("velocity_hold")))

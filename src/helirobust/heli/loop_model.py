@@ -43,6 +43,7 @@ from ..robust.uncertain import UncertainSystem
 from ..robust.uncertain import interconnect as _interconnect
 from .airframe import Airframe, load_airframe
 from .design import AirframePlant, DesignResult, LoadedDesign, load_design
+from .flight.velocity_hold import VelocityHold
 from .trim import TrimPoint
 from .parameter_uncertainty import UncertainModel, mass_uncertainty
 from .uncertain_parameters import DEFAULT_MASS_RANGE
@@ -100,6 +101,10 @@ class LoopModel:
         The design's sensor delay (s, its design file's ``[sensors] delay_s``): nonlinear flights of the loop
         (:func:`helirobust.heli.flight.design_flight.simulate_nonlinear_design`) delay every measurement by it
         where neither the caller nor the scenario names a delay. The linear runs have no delay.
+    velocity_hold : VelocityHold, optional
+        The design's attitude command, velocity hold (:mod:`helirobust.heli.flight.velocity_hold`): flown by the
+        nonlinear flights of the loop. The linear runs fly the design's controller alone (the hold is a mode
+        switch, not a linear system); its linear margins are in the flight criteria.
 
     Raises
     ------
@@ -118,6 +123,7 @@ class LoopModel:
     input_limits: Mapping[str, tuple[float, float]] = field(default_factory=dict)
     name: str = "design"
     sensor_delay_s: float | None = None
+    velocity_hold: VelocityHold | None = None
     #: Memo of the interconnection H per controller rate (not part of the value).
     _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
@@ -416,8 +422,10 @@ def loop_from_design(design: LoadedDesign | DesignResult | str, *, controller: s
         cfg, G = design.config, design.model
         Kc, Kd = design.controller, design.controller_discrete
         tp, af = design.trim_point(), design.airframe()
+        hold = VelocityHold.from_summary(design.summary.get("velocity_hold"))
     elif isinstance(design, DesignResult):
         cfg, G = design.config, design.model
+        hold = design.velocity_hold
         Kc = design.controller
         Kd = design.discrete.synthesis.controller if design.discrete is not None else None
         tp = design.trim
@@ -455,7 +463,7 @@ def loop_from_design(design: LoadedDesign | DesignResult | str, *, controller: s
     elif uncertainty is not None:
         U = uncertainty
     return LoopModel(plant=G, controller=K, uncertain=U, trim_point=tp, airframe=af, name=cfg.name,
-                     sensor_delay_s=cfg.sensor_delay_s)
+                     sensor_delay_s=cfg.sensor_delay_s, velocity_hold=hold)
 
 
 def close_matrices(loop: LoopModel, H: control.StateSpace, plant: tuple[np.ndarray, ...]) -> tuple[np.ndarray, ...]:

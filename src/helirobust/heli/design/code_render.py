@@ -76,6 +76,21 @@ def _schedule_doc(code: ControllerCode) -> str:
  * The block of each output o and its point p(o) are OUT_CMD and OUT_POINT."""
 
 
+def _hold_doc(code: ControllerCode) -> str:
+    hd = code.hold
+    if hd is None:
+        return ""
+    axes = "; ".join(f"{a} from {v}, gain {g:.6g} rad per m/s" for a, v, g in zip(hd.attitudes, hd.velocities, hd.gains))
+    return f"""
+ *
+ * VELOCITY HOLD (attitude command, velocity hold; docs/designs.md, hover-attitude): {axes}.
+ * Each sample, before the controller, per axis i: b = HOLD_GAIN[i] (meas[HOLD_VEL[i]] - HOLD_VEL_TRIM[i]);
+ *   l[i] += HOLD_BETA (b - l[i]) (washout); while the stick is deflected, |ref[HOLD_REF[i]] - HOLD_ATT_TRIM[i]| >
+ *   HOLD_THRESHOLD ({hd.threshold_rad:g} rad), f[i] = ref - HOLD_ATT_TRIM[i] and the reference is the stick's; while it is
+ *   centred f[i] += HOLD_ALPHA ((b - l[i]) - f[i]) and the controller's reference is HOLD_ATT_TRIM[i] + f[i]
+ *   (a braking attitude from the measured velocity)."""
+
+
 def _header_comment(code: ControllerCode, lang_note: str) -> str:
     R = code.realization
     lims = ", ".join(f"{c} [{_c_num(lo)}, {_c_num(hi)}] rad" for c, lo, hi in
@@ -101,7 +116,7 @@ def _header_comment(code: ControllerCode, lang_note: str) -> str:
  *
  * Convention (docs/exports.md): positive feedback u = K v on deviations from the trim; v[i] is the tracking
  * error ref - meas of a channel with a reference or the measurement minus its trim;
- * cmd = sat(trim + u).{_schedule_doc(code)}
+ * cmd = sat(trim + u).{_schedule_doc(code)}{_hold_doc(code)}
  * State update x+ = x + ((A - I) x + B v). Anti-windup (conditional integration): while a command is
  * clipped, the {int(code.slow.sum())} states of the modes slower than the slow-mode bound (SLOW[i] = 1) are held.
  * With anti_windup = 0 (the default) the state ignores the clipping: the plain controller, as the
@@ -141,6 +156,23 @@ _C_SCHEDULE_STEP = """
 """
 
 
+_C_HOLD_STEP = """
+    /* the velocity hold: the attitude references the controller sees */
+    for (i = 0; i < HR_NREF; ++i) rr[i] = ref[i];
+    for (i = 0; i < HR_NHOLD; ++i) {
+        acc = HOLD_GAIN[i] * (meas[HOLD_VEL[i]] - HOLD_VEL_TRIM[i]);
+        s->hold_l[i] += HOLD_BETA * (acc - s->hold_l[i]);
+        dev = ref[HOLD_REF[i]] - HOLD_ATT_TRIM[i];
+        if (dev > HOLD_THRESHOLD || dev < -HOLD_THRESHOLD) {
+            s->hold_f[i] = dev;
+        } else {
+            s->hold_f[i] += HOLD_ALPHA * ((acc - s->hold_l[i]) - s->hold_f[i]);
+            rr[HOLD_REF[i]] = HOLD_ATT_TRIM[i] + s->hold_f[i];
+        }
+    }
+"""
+
+
 def render_c(code: ControllerCode, *, precision: str = "double", prefix: str = "helirobust_controller"
              ) -> dict[str, str]:
     """The C99 header and source: ``{"<prefix>.h": ..., "<prefix>.c": ...}``.
@@ -165,6 +197,12 @@ def render_c(code: ControllerCode, *, precision: str = "double", prefix: str = "
     hr_real sched;                       /* the filtered scheduling variable */
     int started;                         /* 0 until the first sample */
 """
+    hd = code.hold
+    hold_h = "" if hd is None else f"#define HR_NHOLD {hd.naxes}        /* axes of the velocity hold */\n"
+    hold_fields = "" if hd is None else """\
+    hr_real hold_f[HR_NHOLD];            /* the velocity hold's attitude reference (deviation from trim) */
+    hr_real hold_l[HR_NHOLD];            /* the velocity hold's washout state */
+"""
     step_doc = ("meas[HR_NMEAS], ref[HR_NREF] and the measured scheduling variable sched (absolute, "
                 f"{unit(sc.variable)}) in, cmd[HR_NU] out" if sc is not None else
                 "meas[HR_NMEAS] and ref[HR_NREF] in, cmd[HR_NU] out")
@@ -185,10 +223,10 @@ typedef HR_REAL hr_real;
 #define HR_NREF {nr}        /* references (ref) */
 #define HR_NU {nu}          /* actuator commands (cmd) */
 #define HR_SAMPLE_TIME_S {code.dt!r}
-{sched_h}
+{sched_h}{hold_h}
 typedef struct {{
     hr_real x[HR_NX > 0 ? HR_NX : 1];   /* controller state (zero at the trim) */
-{sched_fields}\
+{sched_fields}{hold_fields}\
     int anti_windup;                     /* 1: hold the slow states while a command is clipped; 0 (default):
                                             the plain controller, as the helirobust nonlinear flight runs it */
 }} hr_state;
@@ -202,9 +240,10 @@ void hr_step(hr_state *s, const hr_real meas[], const hr_real ref[]{sched_arg}, 
 #endif
 """
     trim_m = "mtrim" if sc is not None else "MEAS_TRIM"
+    rname = "ref" if hd is None else "rr"
     vlines = []
     for i, (name, m, r) in enumerate(code.inputs):
-        vlines.append(f"    v[{i}] = ref[{r}] - meas[{m}];  /* {name} */" if r >= 0 else
+        vlines.append(f"    v[{i}] = {rname}[{r}] - meas[{m}];  /* {name} */" if r >= 0 else
                       f"    v[{i}] = meas[{m}] - {trim_m}[{m}];  /* {name} */")
     if sc is None:
         tables = (f"{_c_array('MEAS_TRIM', code.measured_trim, nm)}{_c_array('CMD_TRIM', code.command_trim, nu)}")
@@ -232,6 +271,17 @@ void hr_step(hr_state *s, const hr_real meas[], const hr_real ref[]{sched_arg}, 
         blend_after = trims_after
     if sc is None:
         blend_after = ""
+    if hd is not None:
+        ints = {"ctype": "int"}
+        tables += (f"{_c_array('HOLD_REF', np.array(hd.ref_index), hd.naxes, **ints)}"
+                   f"{_c_array('HOLD_VEL', np.array(hd.vel_index), hd.naxes, **ints)}"
+                   f"{_c_array('HOLD_GAIN', hd.gains, hd.naxes)}{_c_array('HOLD_ATT_TRIM', hd.attitude_trim, hd.naxes)}"
+                   f"{_c_array('HOLD_VEL_TRIM', hd.velocity_trim, hd.naxes)}"
+                   f"static const hr_real HOLD_THRESHOLD = {hd.threshold_rad!r};\n"
+                   f"static const hr_real HOLD_ALPHA = {hd.alpha!r};\nstatic const hr_real HOLD_BETA = {hd.beta!r};\n")
+        decl += "    hr_real rr[HR_NREF > 0 ? HR_NREF : 1];\n    hr_real dev;\n"
+        trims += _C_HOLD_STEP
+        init += "    for (i = 0; i < HR_NHOLD; ++i) {\n        s->hold_f[i] = 0;\n        s->hold_l[i] = 0;\n    }\n"
     c = f"""/* {_header_comment(code, "C99 source; see the header.")}
  */
 #include "{prefix}.h"
@@ -319,6 +369,23 @@ _PY_SCHEDULE = '''
 '''
 
 
+_PY_HOLD = '''
+    def _hold(self, meas, ref):
+        """The velocity hold: the attitude references the controller sees (see the module docstring)."""
+        rr = list(ref)
+        for i, (r, m) in enumerate(zip(HOLD_REF, HOLD_VEL)):
+            b = HOLD_GAIN[i] * (meas[m] - HOLD_VEL_TRIM[i])
+            self.hold_l[i] += HOLD_BETA * (b - self.hold_l[i])
+            dev = ref[r] - HOLD_ATT_TRIM[i]
+            if abs(dev) > HOLD_THRESHOLD:
+                self.hold_f[i] = dev
+            else:
+                self.hold_f[i] += HOLD_ALPHA * ((b - self.hold_l[i]) - self.hold_f[i])
+                rr[r] = HOLD_ATT_TRIM[i] + self.hold_f[i]
+        return rr
+'''
+
+
 def render_python(code: ControllerCode) -> str:
     """A dependency-free Python module (standard library only) with the same step function as the C code."""
     R, sc = code.realization, code.schedule
@@ -348,6 +415,16 @@ def render_python(code: ControllerCode) -> str:
             blend, after = "            u[c] += w[p] * acc\n", ""
         reset = ("        self.y_prev = [0.0] * len(OUTPUTS)\n        self.u_sum = [0.0] * len(COMMANDS)\n"
                  "        self.s, self.started = 0.0, False\n")
+    hd = code.hold
+    hold_py = ""
+    if hd is not None:
+        tables += (f"HOLD_REF = {list(hd.ref_index)!r}\nHOLD_VEL = {list(hd.vel_index)!r}\n"
+                   f"HOLD_GAIN = {_py_list(hd.gains)}\nHOLD_ATT_TRIM = {_py_list(hd.attitude_trim)}\n"
+                   f"HOLD_VEL_TRIM = {_py_list(hd.velocity_trim)}\nHOLD_THRESHOLD = {hd.threshold_rad!r}\n"
+                   f"HOLD_ALPHA = {hd.alpha!r}\nHOLD_BETA = {hd.beta!r}\n")
+        reset += "        self.hold_f = [0.0] * len(HOLD_REF)\n        self.hold_l = [0.0] * len(HOLD_REF)\n"
+        extra += _PY_HOLD
+        hold_py = "        ref = self._hold(meas, ref)\n"
     return f'''"""{doc}
 
 Use::
@@ -393,7 +470,7 @@ class Controller:
     def step(self, {sig}):
         """One sample: absolute measurements and references in, clipped absolute commands out."""
         x = self.x
-{trims}        v = [ref[r] - meas[m] if r >= 0 else meas[m] - mtrim[m] for _, m, r in INPUTS]
+{hold_py}{trims}        v = [ref[r] - meas[m] if r >= 0 else meas[m] - mtrim[m] for _, m, r in INPUTS]
         for o, (_, c, p) in enumerate(OUTPUTS):
             acc = 0.0
             for j in range(len(x)):

@@ -25,6 +25,7 @@ from ..scenarios import check_sensor_delay
 from ..signals import (INPUTS, LATLONG_INPUTS, LATLONG_STATES, LINEAR_STATES, NAV_STATES, R50_STATES,
                        YAWHEAVE_INPUTS, YAWHEAVE_STATES)
 from ..trim import parse_direction
+from ..flight.velocity_hold import VelocityHoldSettings, parse_velocity_hold
 from .musyn_settings import MuSynthesisSettings, parse_musyn_settings
 from .plant_file import read_plant_file
 
@@ -74,7 +75,8 @@ _SCHEME_ROLES = {"mixed-sensitivity": ("S", "KS", "T"), "signal-based": ("S", "K
 #: Weight tables each scheme needs.
 _SCHEME_REQUIRED = {"mixed-sensitivity": ("S",), "signal-based": ("S", "KS"), "loop-shaping": ("pre",)}
 
-_TOP_KEYS = ("name", "description", "role", "plant", "tracking", "weights", "synthesis", "schedule", "sensors")
+_TOP_KEYS = ("name", "description", "role", "plant", "tracking", "weights", "synthesis", "schedule", "sensors",
+             "velocity_hold")
 _SENSORS_KEYS = ("delay_s",)
 _AIRFRAME_KEYS = ("airframe", "speed", "direction", "climb", "mass", "subsystem", "controls", "servos")
 _FILE_KEYS = ("file", "controls")
@@ -321,6 +323,9 @@ class DesignConfig:
         ``[sensors] delay_s``: the transport delay (s) of the sensors the design is meant to fly with, on every
         measurement. Nonlinear flights of the design use it where neither the caller nor the scenario names a
         delay (docs/designs.md, "Sensor delay"); ``None``: the file names none.
+    velocity_hold : VelocityHoldSettings or None
+        ``[velocity_hold]``: attitude command, velocity hold (:mod:`helirobust.heli.flight.velocity_hold`) of an
+        attitude design: the outer velocity loop switched in while the stick is centred.
     role : {"paper", "flight"}
     synthesis : SynthesisSpec
     source : str or None
@@ -346,6 +351,7 @@ class DesignConfig:
     pre: WeightSet | None = None
     post: WeightSet | None = None
     sensor_delay_s: float | None = None
+    velocity_hold: VelocityHoldSettings | None = None
     role: str = "flight"
     base_dir: str = "."
     raw: dict = field(default_factory=dict, compare=False, repr=False)
@@ -404,6 +410,8 @@ class DesignConfig:
                "tracking": tracking, "weights": weights, "synthesis": synthesis}
         if self.sensor_delay_s is not None:
             out["sensors"] = {"delay_s": self.sensor_delay_s}
+        if self.velocity_hold is not None:
+            out["velocity_hold"] = self.velocity_hold.to_dict()
         return out
 
     def with_values(self, values: Mapping[str, Any]) -> "DesignConfig":
@@ -823,12 +831,16 @@ def parse_design_config(data: Mapping[str, Any], *, source: str | None = None, b
     weights = _parse_weights(_table(data, "weights", "weights", source), plant, tracking, synthesis.sample_time_s,
                              source, synthesis.scheme)
     sensor_delay = _parse_sensors(_table(data, "sensors", "sensors", source, required=False), source)
+    hold = parse_velocity_hold(data.get("velocity_hold"), source)
+    if hold is not None and not {"phi", "theta"} & set(tracking.tracked):
+        raise ConfigError("velocity_hold", f"applies to a design that tracks phi or theta (this one tracks "
+                                           f"{', '.join(tracking.tracked)})", source)
     return DesignConfig(name=name, description=description, plant=plant, tracking=tracking, S=weights["S"],
                         KS=weights["KS"], T=weights["T"], synthesis=synthesis, source=source,
                         base_dir=str(base.resolve()), raw=copy.deepcopy(dict(data)),
                         disturbance=weights["disturbance"], performance=weights["performance"],
                         output=weights["output"], pre=weights["pre"], post=weights["post"],
-                        sensor_delay_s=sensor_delay, role=role)
+                        sensor_delay_s=sensor_delay, velocity_hold=hold, role=role)
 
 
 def load_design_config(name_or_path: str | Path) -> DesignConfig:

@@ -25,6 +25,7 @@ command (the velocity form, Kaminer, Pascoal, Khargonekar & Coleman, Automatica 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Mapping
@@ -36,11 +37,12 @@ from ...robust.discretize import discretize
 from ...robust.realization import Realization, modal_realization, slow_modes
 from ..flight.controllers import LoopController
 from ..flight.scheduled import ScheduledController, blend_weights
+from ..flight.velocity_hold import VelocityHold
 from ..signals import NONLINEAR_STATES
 from .exchange import DesignExport
 
-__all__ = ["ControllerCode", "CodeSchedule", "CodeBlock", "CodeState", "controller_code", "scheduled_code",
-           "SLOW_MODE_RAD_S"]
+__all__ = ["ControllerCode", "CodeSchedule", "CodeBlock", "CodeHold", "CodeState", "controller_code",
+           "scheduled_code", "SLOW_MODE_RAD_S"]
 
 #: Modes of the controller slower than this (rad/s; ``|z| > exp(-SLOW_MODE_RAD_S dt)``) are held by the
 #: anti-windup while a command is clipped: the integrators and near-integrators of the weights.
@@ -85,6 +87,58 @@ class CodeSchedule:
         """Weights of the points at the filtered value ``s``
         (:func:`~helirobust.heli.flight.scheduled.blend_weights`)."""
         return blend_weights(self.values, s)
+
+
+@dataclass(frozen=True)
+class CodeHold:
+    """The velocity hold of a design's code (:mod:`helirobust.heli.flight.velocity_hold`), the law the nonlinear
+    flight's kernel runs, on absolute signals.
+
+    Each sample, per axis ``i``: ``b = gain (meas[vel] - trim_vel)``, ``l += beta (b - l)``; while the stick
+    is deflected (``|ref[att] - trim_att| > threshold``) ``f = ref[att] - trim_att``, else
+    ``f += alpha ((b - l) - f)`` and the controller sees ``trim_att + f`` as the attitude reference.
+
+    Attributes
+    ----------
+    attitudes, velocities : tuple of str
+    ref_index, vel_index : tuple of int
+        Per axis, the index of the attitude in ``ref`` and of the velocity in ``meas``.
+    gains : numpy.ndarray
+        rad per m/s.
+    attitude_trim, velocity_trim : numpy.ndarray
+        The trims the deviations are taken from (absolute; rad, m/s).
+    threshold_rad, alpha, beta : float
+    """
+
+    attitudes: tuple[str, ...]
+    velocities: tuple[str, ...]
+    ref_index: tuple[int, ...]
+    vel_index: tuple[int, ...]
+    gains: np.ndarray
+    attitude_trim: np.ndarray
+    velocity_trim: np.ndarray
+    threshold_rad: float
+    alpha: float
+    beta: float
+
+    @property
+    def naxes(self) -> int:
+        return len(self.attitudes)
+
+    def apply(self, f: np.ndarray, lp: np.ndarray, meas: np.ndarray, ref: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(f, l, ref seen by the controller)`` after one sample (the arrays are not changed)."""
+        f, lp, rr = f.copy(), lp.copy(), np.array(ref, dtype=float)
+        for i in range(self.naxes):
+            b = self.gains[i] * (meas[self.vel_index[i]] - self.velocity_trim[i])
+            lp[i] += self.beta * (b - lp[i])
+            dev = rr[self.ref_index[i]] - self.attitude_trim[i]
+            if abs(dev) > self.threshold_rad:
+                f[i] = dev
+            else:
+                f[i] += self.alpha * ((b - lp[i]) - f[i])
+                rr[self.ref_index[i]] = self.attitude_trim[i] + f[i]
+        return f, lp, rr
 
 
 @dataclass(frozen=True)
@@ -139,6 +193,8 @@ class ControllerCode:
     blocks : tuple of CodeBlock
     schedule : CodeSchedule or None
         None for one design.
+    hold : CodeHold or None
+        The design's velocity hold (None: none).
     """
 
     design: str
@@ -158,14 +214,18 @@ class ControllerCode:
     outputs: tuple[tuple[str, int, int], ...] = ()
     blocks: tuple[CodeBlock, ...] = ()
     schedule: CodeSchedule | None = None
+    hold: CodeHold | None = None
 
     @property
     def nx(self) -> int:
         return self.realization.A.shape[0]
 
     def initial_state(self) -> CodeState:
-        """The state at the trim: zero controller state, no blended sum yet, the filter not started."""
-        return CodeState(np.zeros(self.nx), np.zeros(len(self.commands)), np.zeros(len(self.outputs)), 0.0, False)
+        """The state at the trim: zero controller state, no blended sum yet, the filter not started, the
+        velocity hold's filters at zero."""
+        nh = 0 if self.hold is None else self.hold.naxes
+        return CodeState(np.zeros(self.nx), np.zeros(len(self.commands)), np.zeros(len(self.outputs)), 0.0, False,
+                         np.zeros(nh), np.zeros(nh))
 
     def step(self, state: CodeState, meas, ref, sched: float | None = None, *,
              anti_windup: bool = False) -> tuple[CodeState, np.ndarray]:
@@ -174,6 +234,9 @@ class ControllerCode:
         meas, ref = np.asarray(meas, dtype=float), np.asarray(ref, dtype=float)
         R, sc = self.realization, self.schedule
         s, started, usum, yprev = state.sched, state.started, state.usum.copy(), state.yprev.copy()
+        hf, hl = state.hold_f, state.hold_l
+        if self.hold is not None:
+            hf, hl, ref = self.hold.apply(hf, hl, meas, ref)
         if sc is not None:
             if sched is None:
                 raise InputError("sched", f"the scheduled controller needs the measured {sc.variable}")
@@ -201,7 +264,7 @@ class ControllerCode:
         xn = x + ((R.A - np.eye(self.nx)) @ x + R.B @ v)
         if anti_windup and np.any(cmd != u):
             xn[self.slow] = x[self.slow]
-        return CodeState(xn, usum, yprev, s, started), cmd
+        return CodeState(xn, usum, yprev, s, started, hf, hl), cmd
 
     def run(self, meas_seq, ref_seq, sched_seq=None, *, anti_windup: bool = False) -> np.ndarray:
         """The commands (n, nu) for sequences of measurements (n, n_meas), references (n, n_ref) and, for a
@@ -220,13 +283,15 @@ class ControllerCode:
 class CodeState:
     """The state of :meth:`ControllerCode.step`: controller state ``x``, the held sum of blended increments
     ``usum`` (per command), the last outputs ``yprev``, the filtered scheduling variable and whether the filter
-    has started (what the C ``hr_state`` holds)."""
+    has started, the velocity hold's filter and washout states (what the C ``hr_state`` holds)."""
 
     x: np.ndarray
     usum: np.ndarray
     yprev: np.ndarray
     sched: float
     started: bool
+    hold_f: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
+    hold_l: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
 
 
 @dataclass(frozen=True)
@@ -323,7 +388,8 @@ def _loop_block(c: LoopController, name: str, point: int, dt: float) -> _Block:
 
 def controller_code(export: DesignExport, *, rate_hz: float | None = None,
                     slow_mode_rad_s: float = SLOW_MODE_RAD_S, stabilizer: LoopController | None = None,
-                    input_limits: Mapping[str, tuple[float, float]] | None = None) -> ControllerCode:
+                    input_limits: Mapping[str, tuple[float, float]] | None = None,
+                    velocity_hold: VelocityHold | None = None) -> ControllerCode:
     """The :class:`ControllerCode` of an export's discrete controller, and of the heading-heave stabilizer
     beside it when one is given.
 
@@ -343,6 +409,9 @@ def controller_code(export: DesignExport, *, rate_hz: float | None = None,
     input_limits : mapping, optional
         Command -> ``(min, max)`` (absolute, rad) for the commands the export has no limits of (the
         stabilizer's).
+    velocity_hold : VelocityHold, optional
+        The design's velocity hold (``design.json``'s ``velocity_hold``), run by the step function before the
+        controller (:class:`CodeHold`) as the nonlinear flight runs it.
 
     Raises
     ------
@@ -371,10 +440,38 @@ def controller_code(export: DesignExport, *, rate_hz: float | None = None,
     trim = export.trim
     limits = {c: (v["min"], v["max"]) for c, v in (export.actuator_limits or {}).items()}
     limits = {**dict(input_limits or {}), **limits}
-    return _assemble(blocks, design=str(export.data["provenance"]["design"]), dt=dt,
+    code = _assemble(blocks, design=str(export.data["provenance"]["design"]), dt=dt,
                      trims=[(trim["states"], trim["inputs"]) if trim else ({}, {})], limits=limits,
                      references=tuple(export.tracked), slow_mode_rad_s=slow_mode_rad_s,
                      content_sha256=export.content_sha256, version=export.version)
+    if velocity_hold is None:
+        return code
+    return dataclasses.replace(code, hold=_code_hold(code, velocity_hold))
+
+
+def _code_hold(code: ControllerCode, hold: VelocityHold) -> CodeHold:
+    """The :class:`CodeHold` of ``hold`` in the signal orders of ``code``.
+
+    Raises
+    ------
+    InputError
+        (``velocity_hold``) an axis whose attitude has no reference or whose velocity is not measured.
+    """
+    for a in hold.axes:
+        if a.attitude not in code.references:
+            raise InputError("velocity_hold", f"holds {a.attitude}, which the controller does not track")
+        if a.velocity not in code.measured:
+            raise InputError("velocity_hold", f"brakes {a.attitude} with {a.velocity}, which the controller does not "
+                                              "measure")
+    mt = dict(zip(code.measured, code.measured_trim))
+    p = hold.kernel_parameters(code.dt)
+    return CodeHold(attitudes=tuple(a.attitude for a in hold.axes), velocities=tuple(a.velocity for a in hold.axes),
+                    ref_index=tuple(code.references.index(a.attitude) for a in hold.axes),
+                    vel_index=tuple(code.measured.index(a.velocity) for a in hold.axes),
+                    gains=np.array([a.gain for a in hold.axes], dtype=float),
+                    attitude_trim=np.array([mt.get(a.attitude, 0.0) for a in hold.axes], dtype=float),
+                    velocity_trim=np.array([mt[a.velocity] for a in hold.axes], dtype=float),
+                    threshold_rad=float(p[0]), alpha=float(p[1]), beta=float(p[2]))
 
 
 def scheduled_code(schedule: ScheduledController, *, dt: float, input_limits: Mapping[str, tuple[float, float]],

@@ -28,6 +28,7 @@ from .. import subsystems
 from ..airframe import Airframe, load_airframe
 from ..linearize import Linearization, linearize
 from ..trim import TrimPoint, trim
+from ..flight.velocity_hold import VelocityHold, velocity_hold_law
 from ..uncertain_plant import servo_bank
 from .config import _ROLES, AirframePlant, DesignConfig, FilePlant
 from .plant_file import _sysname
@@ -368,6 +369,13 @@ class DesignResult:
     def synthesis_time_s(self) -> float:
         return self.synthesis.timing.total_s
 
+    @property
+    def velocity_hold(self) -> VelocityHold | None:
+        """The design's velocity hold law (its ``[velocity_hold]`` resolved on the design model), or None."""
+        if self.config.velocity_hold is None:
+            return None
+        return velocity_hold_law(self.config.velocity_hold, self.model, self.config.tracking.tracked)
+
     def summary(self) -> dict[str, Any]:
         """JSON-ready summary (the content of ``design.json``)."""
         c = self.config
@@ -383,6 +391,7 @@ class DesignResult:
             "tracked": list(c.tracking.tracked), "measurements": list(c.tracking.measurements),
             "controls": list(c.plant.controls),
             "sensor_delay_s": c.sensor_delay_s,
+            "velocity_hold": None if self.velocity_hold is None else self.velocity_hold.summary(),
         }
         out.update(_design_summary(self.synthesis, self.conditions, 0.0))
         out["discrete"] = None if self.discrete is None else {
@@ -418,6 +427,8 @@ def run_design(config: DesignConfig) -> DesignResult:
         raise InputError("config", f"expected a DesignConfig (load_design_config), got {type(config).__name__}")
     t0 = time.perf_counter()
     G, tp, lin = build_model(config)
+    if config.velocity_hold is not None:  # refuse a hold the model cannot pair before the synthesis
+        velocity_hold_law(config.velocity_hold, G, config.tracking.tracked)
     limit = config.synthesis.time_limit_s
     P, res, rep = _synthesize(config, G, None, limit)
     discrete = None

@@ -160,7 +160,7 @@ def _schedule(s, sv, sx, su, wpt, xs, us):
 @numba.njit(cache=True)
 def _flight(p, e, z0, u_trim, x_off, Ad, Bd, Cd, Dd, in_kind, in_meas, out_inp, meas_chan,
             ref, noise, d_out, d_in, lo, hi, wn2, twozw, lag_p, lag_r, servo_on,
-            h, n_sub, lim, stride, sv, sx, su, sgrp, smeas, srel, salpha, sinc, dly,
+            h, n_sub, lim, stride, sv, sx, su, sgrp, smeas, srel, salpha, sinc, dly, hatt, hvel, hgain, hpar,
             Xh, Uh, Ch, Sh, Yh, Mh, MUh, istat, fstat, satc, peak, sqerr):
     """One closed-loop flight on the controller grid of ``ref.shape[0]`` samples (see the module docstring).
 
@@ -192,6 +192,14 @@ def _flight(p, e, z0, u_trim, x_off, Ad, Bd, Cd, Dd, in_kind, in_meas, out_inp, 
     controller sees: at t_k it gets the measurement sampled at t_(k - dly) (a ring buffer of the last
     ``max(dly) + 1`` samples), and before the first ``dly`` samples the one taken at t_0. ``Mh`` records the
     delayed measurement, as the controller saw it; the statistics are on the true state.
+
+    Velocity hold (``hatt.shape[0] > 0``, :mod:`helirobust.heli.flight.velocity_hold`): per hold axis ``i`` the
+    measured channel of the attitude ``hatt[i]`` and of the velocity ``hvel[i]``, the gain ``hgain[i]`` (rad
+    per m/s) and ``hpar`` = [threshold (rad), filter coefficient alpha, washout coefficient beta]. Each sample
+    ``b = hgain v_meas`` and ``l += beta (b - l)``; while ``|ref| <= threshold`` on the attitude the
+    controller's reference there is ``f += alpha ((b - l) - f)``; while the stick is deflected it is the
+    stick's and ``f`` follows it (so the switch is continuous). ``sqerr`` stays
+    on the scenario's reference.
     """
     nt = ref.shape[0]
     nxc = Ad.shape[0]
@@ -227,6 +235,10 @@ def _flight(p, e, z0, u_trim, x_off, Ad, Bd, Cd, Dd, in_kind, in_meas, out_inp, 
     yprev = np.zeros(ny)
     yacc = np.zeros(4)
     sval = 0.0
+    nh = hatt.shape[0]
+    hf = np.zeros(max(nh, 1))
+    hl = np.zeros(max(nh, 1))
+    rk = np.zeros(nm)
     status = _ST_COMPLETED
     reason = _R_NONE
     value = 0.0
@@ -247,6 +259,17 @@ def _flight(p, e, z0, u_trim, x_off, Ad, Bd, Cd, Dd, in_kind, in_meas, out_inp, 
             c = meas_chan[j]
             mbuf[kb, j] = z[c] - x_off[c] + d_out[k, j] + noise[k, j]
             meas[j] = mbuf[(k - dly[j]) % nbuf, j] if k >= dly[j] else mbuf[0, j]
+        for j in range(nm):
+            rk[j] = ref[k, j]
+        for i in range(nh):
+            ja = hatt[i]
+            b = hgain[i] * meas[hvel[i]]
+            hl[i] += hpar[2] * (b - hl[i])
+            if abs(rk[ja]) > hpar[0]:
+                hf[i] = rk[ja]
+            else:
+                hf[i] += hpar[1] * ((b - hl[i]) - hf[i])
+                rk[ja] = hf[i]
         if npts > 0:
             s_meas = meas[smeas] + x_off[meas_chan[smeas]]
             sval = s_meas if k == 0 else sval + salpha * (s_meas - sval)
@@ -256,7 +279,7 @@ def _flight(p, e, z0, u_trim, x_off, Ad, Bd, Cd, Dd, in_kind, in_meas, out_inp, 
             if npts > 0 and srel[in_meas[i]] == 1:
                 c = meas_chan[in_meas[i]]
                 m -= xs[c] - x_off[c]
-            v[i] = ref[k, in_meas[i]] - m if in_kind[i] == 1 else m
+            v[i] = rk[in_meas[i]] - m if in_kind[i] == 1 else m
         for i in range(ny):
             acc = 0.0
             for j in range(nxc):
@@ -356,12 +379,13 @@ def _flight(p, e, z0, u_trim, x_off, Ad, Bd, Cd, Dd, in_kind, in_meas, out_inp, 
 @numba.njit(cache=True, parallel=True)
 def _flight_batch(P, e, Z0, UT, XOFF, Ad, Bd, Cd, Dd, in_kind, in_meas, out_inp, meas_chan,
                   REF, NOISE, d_out, d_in, lo, hi, wn2, twozw, lag_p, lag_r, servo_on,
-                  h, n_sub, lim, stride, sv, sx, su, sgrp, smeas, srel, salpha, sinc, dly,
+                  h, n_sub, lim, stride, sv, sx, su, sgrp, smeas, srel, salpha, sinc, dly, hatt, hvel, hgain, hpar,
                   XH, UH, CH, SH, YH, MH, MUH, ISTAT, FSTAT, SATC, PEAK, SQERR):
     """:func:`_flight` for every row of ``P`` (parameter vectors), in parallel (``numba.prange``)."""
     for i in numba.prange(P.shape[0]):
         _flight(P[i], e, Z0[i], UT[i], XOFF[i], Ad, Bd, Cd, Dd, in_kind, in_meas, out_inp, meas_chan,
                 REF[i], NOISE[i], d_out, d_in, lo, hi, wn2, twozw, lag_p, lag_r, servo_on,
-                h, n_sub, lim, stride, sv, sx, su, sgrp, smeas, srel, salpha, sinc, dly, XH[i], UH[i], CH[i], SH[i],
+                h, n_sub, lim, stride, sv, sx, su, sgrp, smeas, srel, salpha, sinc, dly, hatt, hvel, hgain, hpar,
+                XH[i], UH[i], CH[i], SH[i],
                 YH[i], MH[i], MUH[i],
                 ISTAT[i], FSTAT[i], SATC[i], PEAK[i], SQERR[i])

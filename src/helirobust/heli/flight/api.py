@@ -75,6 +75,7 @@ from ._kernel import _F_TEXIT, _F_VALUE, _NU, _NX, _S_NDONE, _S_REASON, _S_STATU
 from .loop_setup import (DEFAULT_CONTROLLER_RATE_HZ, DEFAULT_STEP_S, ExitLimits, _build_loop, _initial_state,
                          _Loop, _noise, _reason, _references)
 from .results import NonlinearBatchResult, NonlinearResult
+from .velocity_hold import VelocityHold
 
 __all__ = ["simulate_nonlinear", "simulate_nonlinear_batch"]
 
@@ -105,7 +106,8 @@ def simulate_nonlinear(airframe: Airframe, scenario: Scenario, controllers=None,
                        duration_s: float | None = None, limits: ExitLimits | None = None, saturate: bool = True,
                        servo: bool = True, servo_lag: bool = False, noise: bool = True,
                        initial_deviation: Mapping[str, float] | None = None,
-                       sensor_delay_s: float | Mapping[str, float] | None = None) -> NonlinearResult:
+                       sensor_delay_s: float | Mapping[str, float] | None = None,
+                       velocity_hold: VelocityHold | None = None) -> NonlinearResult:
     """Fly one scenario on the nonlinear model with discrete-time linear controllers (see the module docstring).
 
     Parameters
@@ -153,6 +155,10 @@ def simulate_nonlinear(airframe: Airframe, scenario: Scenario, controllers=None,
         delay overriding the scenario's ``[sensor_delay]`` on those channels; default the scenario's (none
         unless it has one). Applied in whole controller samples, the nearest to the delay asked for
         (``settings["sensor_delay"]`` of the result says what was asked and what was applied).
+    velocity_hold : VelocityHold, optional
+        Attitude command, velocity hold (:mod:`helirobust.heli.flight.velocity_hold`): on each hold axis whose
+        reference is within the threshold of the trim, the controller's attitude reference is the braking
+        attitude from the measured velocity. The results' ``references`` stay the scenario's.
 
     Returns
     -------
@@ -170,7 +176,8 @@ def simulate_nonlinear(airframe: Airframe, scenario: Scenario, controllers=None,
     return _fly(airframe, scenario, controllers, lambda loop: _flight, trim_point=trim_point, env=env, rng=rng,
                 initial_deviation=initial_deviation, heading_heave=heading_heave,
                 controller_rate_hz=controller_rate_hz, step_s=step_s, duration_s=duration_s, limits=limits,
-                saturate=saturate, servo=servo, servo_lag=servo_lag, noise=noise, sensor_delay_s=sensor_delay_s)
+                saturate=saturate, servo=servo, servo_lag=servo_lag, noise=noise, sensor_delay_s=sensor_delay_s,
+                velocity_hold=velocity_hold)
 
 
 def _fly(airframe: Airframe, scenario: Scenario, controllers, kernel_for, *, trim_point, env, rng, initial_deviation,
@@ -206,7 +213,7 @@ def _run_single(loop: _Loop, airframe: Airframe, tp: TrimPoint, ref: np.ndarray,
     kernel(airframe._vector, loop.env, z0, np.array(tp.u, dtype=float), np.array(tp.x, dtype=float), loop.Ad,
            loop.Bd, loop.Cd, loop.Dd, loop.in_kind, loop.in_meas,
            loop.out_inp, loop.meas_chan, ref, nz, loop.d_out, loop.d_in, loop.lo, loop.hi, loop.wn2, loop.twozw,
-           loop.lag_p, loop.lag_r, loop.servo_on, loop.h, loop.n_sub, loop.lim, 1, *loop.schedule_args(), loop.dly,
+           loop.lag_p, loop.lag_r, loop.servo_on, loop.h, loop.n_sub, loop.lim, 1, *loop.schedule_args(), *loop.tail_args(),
            Xh, Uh, Ch, Sh, Yh, Mh, MUh, istat, fstat, satc, peak, sqerr)
     n = int(istat[_S_NDONE])
     code = int(istat[_S_STATUS])
@@ -245,7 +252,8 @@ def _settings(loop: _Loop) -> dict:
             "limits": {"max_attitude_deg": loop.limits.max_attitude_deg, "max_speed_m_s": loop.limits.max_speed_m_s,
                        "max_rate_rad_s": loop.limits.max_rate_rad_s,
                        "max_advance_ratio": loop.limits.max_advance_ratio},
-            "sensor_delay": _delay_settings(loop)}
+            "sensor_delay": _delay_settings(loop),
+            "velocity_hold": None if loop.velocity_hold is None else loop.velocity_hold.summary()}
 
 
 def _delay_settings(loop: _Loop) -> dict:
@@ -268,7 +276,8 @@ def simulate_nonlinear_batch(airframes: Airframe | Sequence[Airframe], scenario:
                              limits: ExitLimits | None = None, saturate: bool = True, servo: bool = True,
                              servo_lag: bool = False, noise: bool = True, keep_histories: bool = True,
                              record_every: int = 1, chunk_size: int = 256,
-                             sensor_delay_s: float | Mapping[str, float] | None = None) -> NonlinearBatchResult:
+                             sensor_delay_s: float | Mapping[str, float] | None = None,
+                             velocity_hold: VelocityHold | None = None) -> NonlinearBatchResult:
     """Fly the same loop for many airframes (parameter vectors) and noise draws, in parallel.
 
     Flight ``i`` is the flight :func:`simulate_nonlinear` would fly with ``airframes[i]``, the same
@@ -345,7 +354,7 @@ def simulate_nonlinear_batch(airframes: Airframe | Sequence[Airframe], scenario:
     loop = _build_loop(frames[0], scenario, controllers, tp0, env_, heading_heave=heading_heave,
                        controller_rate_hz=controller_rate_hz, step_s=step_s, duration_s=duration_s, limits=limits,
                        saturate=saturate, servo=servo, servo_lag=servo_lag, noise=noise,
-                       sensor_delay_s=sensor_delay_s)
+                       sensor_delay_s=sensor_delay_s, velocity_hold=velocity_hold)
     needs_rng = loop.noise_on and any(scenario.noise.std.get(ch, 0.0) > 0 for ch in loop.measured)
     if isinstance(rng, np.random.Generator):
         rngs = rng.spawn(N) if needs_rng else [None] * N
@@ -389,7 +398,7 @@ def simulate_nonlinear_batch(airframes: Airframe | Sequence[Airframe], scenario:
         _flight_batch(np.ascontiguousarray(P_all[start:stop]), loop.env, Z0, UT, XOFF, loop.Ad, loop.Bd, loop.Cd,
                       loop.Dd, loop.in_kind, loop.in_meas, loop.out_inp, loop.meas_chan, ref, noise_arr, loop.d_out,
                       loop.d_in, loop.lo, loop.hi, loop.wn2, loop.twozw, loop.lag_p, loop.lag_r, loop.servo_on,
-                      loop.h, loop.n_sub, loop.lim, int(record_every), *loop.schedule_args(), loop.dly, xh, uh,
+                      loop.h, loop.n_sub, loop.lim, int(record_every), *loop.schedule_args(), *loop.tail_args(), xh, uh,
                       np.zeros((n, 0, _NU)), np.zeros((n, 0, _NU), dtype=np.int8), np.zeros((n, 0, ny)),
                       np.zeros((n, 0, nm)), np.zeros((n, 0)), ISTAT[start:stop], FSTAT[start:stop],
                       SATC[start:stop], PEAK[start:stop], SQERR[start:stop])

@@ -28,6 +28,10 @@ the design's linear model where it is a property of the loop:
   distance drifted over the last 10 s. Limit: the speed back within 20 % of its peak. An attitude command alone
   accelerates the helicopter and, with the stick centred, leaves the speed to the airframe's drag; a design that
   holds the velocity (an outer velocity loop, or one design that feeds the velocity back) brings it back.
+* **Velocity hold** (a design with ``[velocity_hold]``, :mod:`helirobust.heli.flight.velocity_hold`): every
+  nonlinear flight flies it (the design's :class:`~helirobust.heli.loop_model.LoopModel` carries it), and the
+  margin and delay criteria are met with the hold engaged too: the loop with the outer velocity loop closed
+  (:func:`held_loop`), on the design model and at every mass.
 
 Every flight but the delay criterion's has the sensor delay of :func:`~.design_flight.sensor_delay_source`: the
 caller's ``sensor_delay_s``, else the scenario's, else the design file's ``[sensors] delay_s``, else none.
@@ -58,9 +62,10 @@ from ..design import LoadedDesign, build_model
 from ..design.config import AirframePlant
 from ..scenarios import Disturbance, NoiseSpec, Reference, Scenario
 from .design_flight import loop_at_mass, sensor_delay_source, simulate_nonlinear_design
+from .velocity_hold import VelocityHold
 
 __all__ = ["FlightCriteria", "LoopCriteria", "MassCriteria", "flight_criteria", "loop_criteria", "model_at_mass",
-           "output_feedback", "LIMITS", "DRIFT_PULSE_S", "DRIFT_SETTLE_S"]
+           "output_feedback", "held_loop", "LIMITS", "DRIFT_PULSE_S", "DRIFT_SETTLE_S"]
 
 #: The limits of the flight criteria.
 LIMITS = {"disturbance_peak_rad": 0.05, "recovery_s": 5.0, "step_error": 0.10, "gain_margin_db": 6.0,
@@ -85,21 +90,31 @@ class LoopCriteria:
     disk_alpha_input: float
     disk_alpha_output: float
     delay_stable: bool
+    #: The same with the design's velocity hold engaged (the outer loop closed, :func:`held_loop`): a
+    #: LoopCriteria without kept poles and ``held`` None, or None for a design without a hold.
+    held: "LoopCriteria | None" = None
 
     def passed(self) -> dict[str, bool | None]:
-        """Criterion -> met, for the loop criteria (``disk_margins`` None when they were not computed)."""
+        """Criterion -> met, for the loop criteria (``disk_margins`` None when they were not computed); with a
+        velocity hold, met with the hold engaged too."""
         L = LIMITS
         lat = all(v["gain_margin_db"] >= L["gain_margin_db"] and v["phase_margin_deg"] >= L["phase_margin_deg"]
                   for v in self.loop_margins.values())
-        return {"no_cancelled_modes": not self.kept_lightly_damped, "loop_at_a_time_margins": lat,
-                "disk_margins": (None if math.isnan(self.disk_alpha_input) or math.isnan(self.disk_alpha_output)
-                                 else min(self.disk_alpha_input, self.disk_alpha_output) >= L["disk_alpha"]),
-                "delay": self.delay_stable}
+        out = {"no_cancelled_modes": not self.kept_lightly_damped, "loop_at_a_time_margins": lat,
+               "disk_margins": (None if math.isnan(self.disk_alpha_input) or math.isnan(self.disk_alpha_output)
+                                else min(self.disk_alpha_input, self.disk_alpha_output) >= L["disk_alpha"]),
+               "delay": self.delay_stable}
+        if self.held is not None:
+            h = self.held.passed()
+            for k in ("loop_at_a_time_margins", "disk_margins", "delay"):
+                out[k] = None if out[k] is None or h[k] is None else bool(out[k] and h[k])
+        return out
 
     def summary(self) -> dict:
         return {"kept_lightly_damped": list(self.kept_lightly_damped), "loop_margins": self.loop_margins,
                 "disk_alpha_input": self.disk_alpha_input, "disk_alpha_output": self.disk_alpha_output,
-                "delay_stable": self.delay_stable}
+                "delay_stable": self.delay_stable,
+                "velocity_hold_engaged": None if self.held is None else self.held.summary()}
 
 
 @dataclass(frozen=True)
@@ -141,6 +156,7 @@ class FlightCriteria:
     delay_s: float
     delay_stable: bool
     sensor_delay: dict = dataclasses.field(default_factory=dict)   # the flights' sensor delay: seconds, source
+    held: LoopCriteria | None = None   # the design model's loop with the velocity hold engaged (None: no hold)
 
     def passed(self) -> dict[str, bool | None]:
         """Criterion -> met (on the design model and at every mass); None: not measured (the multiloop disk
@@ -150,7 +166,7 @@ class FlightCriteria:
                    for m in self.masses for c in m.disturbance.values() for v in c.values())
         track = all(m.tracking_status == "completed" and m.worst_step_error <= L["step_error"] for m in self.masses)
         design = LoopCriteria(self.kept_lightly_damped, self.loop_margins, self.disk_alpha_input,
-                              self.disk_alpha_output, self.delay_stable)
+                              self.disk_alpha_output, self.delay_stable, self.held)
         loops = [design.passed()] + [m.loop.passed() for m in self.masses if m.loop is not None]
         out = {"no_cancelled_modes": True, "input_disturbance": dist, "tracking": track}
         for k in ("no_cancelled_modes", "loop_at_a_time_margins", "disk_margins", "delay"):
@@ -173,7 +189,8 @@ class FlightCriteria:
                 "kept_lightly_damped": list(self.kept_lightly_damped),
                 "masses": [m.summary() for m in self.masses], "loop_margins": self.loop_margins,
                 "disk_alpha_input": self.disk_alpha_input, "disk_alpha_output": self.disk_alpha_output,
-                "delay_s": self.delay_s, "delay_stable": self.delay_stable, "sensor_delay": self.sensor_delay}
+                "delay_s": self.delay_s, "delay_stable": self.delay_stable, "sensor_delay": self.sensor_delay,
+                "velocity_hold_engaged": None if self.held is None else self.held.summary()}
 
 
 def output_feedback(design: LoadedDesign, model: control.StateSpace | None = None
@@ -228,6 +245,25 @@ def loop_criteria(design: LoadedDesign, model: control.StateSpace | None = None,
     cl = control.feedback(Gy, Ky, sign=+1)
     table = pole_table(np.linalg.eigvals(np.asarray(cl.A)), np.linalg.eigvals(np.asarray(Gy.A)))
     kept = tuple(p.summary() for p in table.kept_below(LIMITS["kept_damping"]))
+    hold = VelocityHold.from_summary(design.summary.get("velocity_hold"))
+    held = None if hold is None else _margins(Gy, held_loop(Ky, hold), delay_s, multiloop, ())
+    return _margins(Gy, Ky, delay_s, multiloop, kept, held)
+
+
+def held_loop(Ky: control.StateSpace, hold: VelocityHold) -> control.StateSpace:
+    """The controller ``u = K_y y`` of :func:`output_feedback` with the velocity hold engaged on every axis: in
+    series after the hold's prefilter (:meth:`~helirobust.heli.flight.velocity_hold.VelocityHold.prefilter`),
+    with the same signal names."""
+    K = Ky * hold.prefilter(list(Ky.input_labels))
+    return control.ss(K.A, K.B, K.C, K.D, inputs=list(Ky.input_labels), outputs=list(Ky.output_labels))
+
+
+def _margins(Gy, Ky, delay_s: float, multiloop: bool, kept: tuple, held: LoopCriteria | None = None
+             ) -> LoopCriteria:
+    """Margins and delay tolerance of the loop (Gy, Ky); an unstable loop has no margins (all zero)."""
+    if spectral_abscissa(control.feedback(Gy, Ky, sign=+1)) >= 0:
+        zero = {c: {"gain_margin_db": 0.0, "phase_margin_deg": 0.0} for c in Gy.input_labels}
+        return LoopCriteria(kept, zero, 0.0, 0.0, False, held)
     lat = {lm.channel: {"gain_margin_db": float(lm.classical.gain_margin_db),
                         "phase_margin_deg": float(lm.classical.phase_margin_deg)}
            for lm in loop_at_a_time(Gy, Ky, location="input", sign=+1)}
@@ -235,7 +271,7 @@ def loop_criteria(design: LoadedDesign, model: control.StateSpace | None = None,
     if multiloop:
         a_in = float(multiloop_disk_margin(Gy, Ky, location="input", sign=+1).disk.alpha)
         a_out = float(multiloop_disk_margin(Gy, Ky, location="output", sign=+1).disk.alpha)
-    return LoopCriteria(kept, lat, a_in, a_out, _delay_stable(Gy, Ky, delay_s))
+    return LoopCriteria(kept, lat, a_in, a_out, _delay_stable(Gy, Ky, delay_s), held)
 
 
 def _delay_stable(Gy: control.StateSpace, Ky: control.StateSpace, delay_s: float) -> bool:
@@ -405,4 +441,4 @@ def flight_criteria(design: LoadedDesign, scenario: Scenario, *, mass_fractions=
                           masses=tuple(masses), loop_margins=own.loop_margins, disk_alpha_input=own.disk_alpha_input,
                           disk_alpha_output=own.disk_alpha_output, delay_s=float(delay_s),
                           delay_stable=own.delay_stable,
-                          sensor_delay={"seconds": sd[0], "source": sd[1]})
+                          sensor_delay={"seconds": sd[0], "source": sd[1]}, held=own.held)

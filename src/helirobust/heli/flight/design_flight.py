@@ -210,9 +210,10 @@ def simulate_nonlinear_design(loop: LoopModel, scenario: Scenario, rng: np.rando
     **kwargs
         Passed to :func:`helirobust.heli.flight.simulate_nonlinear` (``saturate``, ``servo``,
         ``servo_lag``, ``noise``, ``step_s``, ``duration_s``, ``limits``, ``heading_heave``,
-        ``initial_deviation``, ``sensor_delay_s``). Without ``sensor_delay_s`` (or with None) the delay is the
-        scenario's, else the design's (:func:`sensor_delay_source`); ``raw.settings["sensor_delay"]["source"]``
-        says which.
+        ``initial_deviation``, ``sensor_delay_s``, ``velocity_hold``). Without ``sensor_delay_s`` (or with None)
+        the delay is the scenario's, else the design's (:func:`sensor_delay_source`);
+        ``raw.settings["sensor_delay"]["source"]`` says which. ``velocity_hold`` defaults to the loop's (the
+        design's ``[velocity_hold]``); None flies the design's controller alone.
 
     Returns
     -------
@@ -233,6 +234,7 @@ def simulate_nonlinear_design(loop: LoopModel, scenario: Scenario, rng: np.rando
                      outputs=K.output_labels, states=K.state_labels if K.nstates else None)
     ctrl = LoopController(K, name=_NL_CONTROLLER)
     delay, source = sensor_delay_source(loop, scenario, kwargs.pop("sensor_delay_s", None))
+    kwargs.setdefault("velocity_hold", loop.velocity_hold)
     raw = simulate_nonlinear(af, scenario, ctrl, trim_point=tp, rng=rng, controller_rate_hz=controller_rate_hz,
                              sensor_delay_s=delay, **kwargs)
     raw = dataclasses.replace(raw, settings={**raw.settings,

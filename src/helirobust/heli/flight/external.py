@@ -95,6 +95,8 @@ class CompiledController:
         if code.schedule is not None:
             fields += [("y_prev", self._real * len(code.outputs)), ("u_sum", self._real * len(code.commands)),
                        ("sched", self._real), ("started", ctypes.c_int)]
+        if code.hold is not None:
+            fields += [("hold_f", self._real * code.hold.naxes), ("hold_l", self._real * code.hold.naxes)]
 
         class _State(ctypes.Structure):
             _fields_ = fields + [("anti_windup", ctypes.c_int)]

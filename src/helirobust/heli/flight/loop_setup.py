@@ -29,6 +29,7 @@ from ..trim import MU_VALIDITY, TrimPoint
 from ._kernel import _NU, _NX, _NZ, _R_MU, _R_NONE, _R_NONFINITE, _R_PHI, _R_RATE, _R_SPEED, _R_THETA
 from .controllers import LoopController, _as_loop_controller
 from .scheduled import ScheduledController
+from .velocity_hold import VelocityHold
 
 __all__ = ["ExitLimits", "DEFAULT_CONTROLLER_RATE_HZ", "DEFAULT_STEP_S", "MAX_STEP_S"]
 
@@ -128,10 +129,21 @@ class _Loop:
     dly: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     delay_applied_s: dict = field(default_factory=dict)
     delay_requested_s: dict = field(default_factory=dict)
+    #: Velocity hold of the kernel (empty: none): measured index of each axis's attitude and velocity, its gain,
+    #: and [threshold, filter coefficient, washout coefficient]; the law itself (or None).
+    hatt: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    hvel: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    hgain: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    hpar: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    velocity_hold: VelocityHold | None = None
 
     def schedule_args(self) -> tuple:
         """The schedule arguments of the kernel, in its order."""
         return (self.sv, self.sx, self.su, self.sgrp, self.smeas, self.srel, self.salpha, self.sinc)
+
+    def tail_args(self) -> tuple:
+        """The kernel's arguments after the schedule's: the sensor delay and the velocity hold."""
+        return (self.dly, self.hatt, self.hvel, self.hgain, self.hpar)
 
 
 def _positive(name: str, v) -> float:
@@ -209,7 +221,7 @@ def _controller_list(controllers, heading_heave, airframe: Airframe, trim_point:
 
 def _build_loop(airframe: Airframe, scenario: Scenario, controllers, trim_point: TrimPoint, env: Environment,
                 *, heading_heave, controller_rate_hz, step_s, duration_s, limits, saturate, servo, servo_lag,
-                noise, sensor_delay_s=None) -> _Loop:
+                noise, sensor_delay_s=None, velocity_hold=None) -> _Loop:
     if not isinstance(scenario, Scenario):
         raise InputError("scenario", f"expected a Scenario (helirobust.heli.scenarios.load_scenario), got "
                                      f"{type(scenario).__name__}")
@@ -301,13 +313,34 @@ def _build_loop(airframe: Airframe, scenario: Scenario, controllers, trim_point:
     d_in = np.ascontiguousarray(scenario.disturbance_matrix(t, INPUTS, "input"))
     sched = {} if schedule is None else _schedule_arrays(schedule, ctrls, point_of, measured, scenario, ts)
     dly, applied, asked = _sensor_delays(sensor_delay_s, scenario, measured, ts)
+    hold = _hold_arrays(velocity_hold, ins, measured, ts)
     return _Loop(t=t, ts=ts, h=h, n_sub=n_sub, controllers=tuple(ctrls), controller_names=tuple(names),
                  controller_output_names=out_names,
                  Ad=Ad, Bd=Bd, Cd=Cd, Dd=Dd, in_kind=in_kind, in_meas=in_meas, out_inp=out_inp, measured=measured,
                  meas_chan=meas_chan, tracked=scenario.tracked, d_out=d_out, d_in=d_in, lo=lo, hi=hi,
                  wn2=wn ** 2, twozw=2.0 * zeta * wn, lag_p=lag_p, lag_r=lag_r, servo_on=bool(servo),
                  lim=limits._vector(), limits=limits, env=env.to_vector(), scenario=scenario, noise_on=bool(noise),
-                 dly=dly, delay_applied_s=applied, delay_requested_s=asked, **sched)
+                 dly=dly, delay_applied_s=applied, delay_requested_s=asked, **sched, **hold)
+
+
+def _hold_arrays(hold: VelocityHold | None, ins, measured: tuple[str, ...], ts: float) -> dict:
+    """The kernel's velocity-hold arrays (:mod:`.velocity_hold`): each axis's attitude must be a tracking
+    error of some controller and its velocity measured by one."""
+    if hold is None:
+        return {}
+    if not isinstance(hold, VelocityHold):
+        raise InputError("velocity_hold", f"expected a VelocityHold, got {type(hold).__name__}")
+    errors = {ci.channel for ci in ins if ci.kind == "error"}
+    for a in hold.axes:
+        if a.attitude not in errors:
+            raise InputError("velocity_hold", f"holds {a.attitude}, but no controller input is its tracking error")
+        if a.velocity not in measured:
+            raise InputError("velocity_hold", f"brakes {a.attitude} with {a.velocity}, which no controller measures "
+                                              f"(measured: {', '.join(measured)})")
+    return {"hatt": np.array([measured.index(a.attitude) for a in hold.axes], dtype=np.int64),
+            "hvel": np.array([measured.index(a.velocity) for a in hold.axes], dtype=np.int64),
+            "hgain": np.array([a.gain for a in hold.axes], dtype=float),
+            "hpar": hold.kernel_parameters(ts), "velocity_hold": hold}
 
 
 def _schedule_arrays(schedule: ScheduledController, ctrls, point_of, measured, scenario: Scenario,
