@@ -452,3 +452,14 @@ def test_criteria_measure_the_drift_of_an_attitude_design(hover_attitude):
     assert v["peak_speed_m_s"] == pytest.approx(speed.max(), rel=1e-6) and v["peak_speed_m_s"] > 0.3
     assert v["end_speed_m_s"] == pytest.approx(np.mean(speed[t > t[-1] - 0.5]), rel=1e-6)
     assert fc.passed()["no_drift"] == all(d["speed_ratio"] <= 0.2 for d in m.drift.values())
+
+
+def test_the_attitude_design_loop_carries_its_hold_and_the_linear_run_says_it_flies_without(hover_attitude):
+    """The design's LoopModel carries the hold (so its nonlinear flights fly it); the linear run, which cannot
+    switch modes, flies the controller alone and says so in its notes."""
+    from helirobust.heli.closed_loop import simulate_linear
+    from helirobust.heli.loop_model import loop_from_design
+    loop = loop_from_design(hover_attitude)
+    assert loop.velocity_hold == VelocityHold.from_summary(hover_attitude.summary["velocity_hold"])
+    res = simulate_linear(loop, load_scenario("hover-small"), np.random.default_rng(0), duration_s=2.0)
+    assert any("velocity hold" in n for n in res.notes)

@@ -137,6 +137,9 @@ def _exogenous(loop: LoopModel, scenario: Scenario, t: np.ndarray, rng, *, noise
                                      "loop its trim point)") from None
     me, ctl = loop.measured, loop.plant_inputs
     notes = []
+    if loop.velocity_hold is not None:
+        notes.append("the design's velocity hold (a mode switch) is not in the linear run: it flies the design's "
+                     "controller alone; the nonlinear flights fly the hold")
     if disturbances:
         dy = scenario.disturbance_matrix(t, me, "output")
         du = scenario.disturbance_matrix(t, ctl, "input")
