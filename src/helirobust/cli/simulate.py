@@ -18,7 +18,10 @@ nonlinear, with the step metrics of the paper's Table 1.
   (overriding the scenario's ``[sensor_delay]``; at most 0.5 s), in whole controller samples, the nearest to
   ``S``. Without the flag the delay is the scenario's, else the design file's ``[sensors] delay_s``, else none:
   ``metrics.json`` ``nonlinear.sensor_delay`` says what was asked, what was applied and its ``source``
-  (``caller``, ``scenario``, ``design``, ``none``). The linear prediction beside it has no delay.
+  (``caller``, ``scenario``, ``design``, ``none``). The linear prediction beside it has no delay. A design with
+  a ``[velocity_hold]`` flies it in the nonlinear flights (``nonlinear.velocity_hold``), not in the linear runs;
+  a reference step back to the centre then hands the axis to the hold, so that step's metrics read against the
+  scenario's zero, not against the braking attitude flown.
 * Every part draws its noise (and the family its random deltas) from ``numpy.random.default_rng(--seed)``
   (default 0): the same seed gives the same files.
 
@@ -247,6 +250,7 @@ def _run(args, design_dir, scenario, out, deltas, samples, seed, mass_range, rat
         entry["comparison"] = comparison_json(cmp_)
         entry["linear"] = metrics_json(cmp_.linear)
         entry["sensor_delay"] = cmp_.raw.settings["sensor_delay"]
+        entry["velocity_hold"] = cmp_.raw.settings.get("velocity_hold")   # the design's, flown (None: none)
         metrics["nonlinear"] = entry
         if entry["sensor_delay"]["note"]:
             print(f"helirobust: note: sensor delay {entry['sensor_delay']['note']}: applied "
