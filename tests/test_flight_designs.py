@@ -463,3 +463,17 @@ def test_the_attitude_design_loop_carries_its_hold_and_the_linear_run_says_it_fl
     assert loop.velocity_hold == VelocityHold.from_summary(hover_attitude.summary["velocity_hold"])
     res = simulate_linear(loop, load_scenario("hover-small"), np.random.default_rng(0), duration_s=2.0)
     assert any("velocity hold" in n for n in res.notes)
+
+
+def test_loop_criteria_measure_the_hold_engaged_unless_asked_not_to(hover_attitude):
+    """The attitude design's loop criteria carry the loop with the hold engaged (its margins those of the
+    controller in series with the hold's prefilter, computed here), and leave it out with hold_margins=False;
+    a design without a hold has none."""
+    from helirobust.heli.flight.criteria import loop_criteria
+    lc = loop_criteria(hover_attitude, multiloop=False)
+    assert lc.held is not None and lc.held.delay_stable
+    Gy, Kh = _held(hover_attitude, 1.0)
+    for lm in loop_at_a_time(Gy, Kh, location="input", sign=+1):
+        assert lc.held.loop_margins[lm.channel]["gain_margin_db"] == pytest.approx(lm.classical.gain_margin_db)
+    assert lc.summary()["velocity_hold_engaged"]["delay_stable"] is True
+    assert loop_criteria(hover_attitude, multiloop=False, hold_margins=False).held is None

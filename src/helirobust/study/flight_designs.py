@@ -24,8 +24,7 @@ import numpy as np
 from .. import plotting as pl
 from ..heli.loop_model import loop_from_design
 from ..heli.design import load_design, run_design, write_design
-from ..heli.flight.criteria import LIMITS, FlightCriteria, flight_criteria, held_loop, output_feedback
-from ..heli.flight.velocity_hold import VelocityHold
+from ..heli.flight.criteria import LIMITS, FlightCriteria, flight_criteria, output_feedback
 from ..heli.flight.design_flight import simulate_nonlinear_design
 from ..heli.scenarios import Disturbance, NoiseSpec, Scenario, load_scenario
 from ..robust.freqresp import default_grid
@@ -117,22 +116,16 @@ def _tracking_figure(loop, scenario: Scenario, rng) -> pl.Figure:
 
 def _criteria(design, scenario: Scenario, seed: int, masses=MASS_FRACTIONS) -> FlightCriteria:
     """:func:`flight_criteria` at :data:`MASS_FRACTIONS`, the loop properties (kept poles, margins, delay) on the
-    design model only (``helirobust criteria`` also re-linearizes at each mass), the multiloop disk margins swept
-    on :data:`DISK_GRID_POINTS` frequencies."""
+    design model only (``helirobust criteria`` also re-linearizes at each mass, and measures a design's velocity
+    hold engaged too: 6-7 s of CPU the reproduction leaves out), the multiloop disk margins swept on
+    :data:`DISK_GRID_POINTS` frequencies; the flights fly the design's velocity hold."""
     c = flight_criteria(design, scenario, mass_fractions=masses, multiloop=False, seed=seed,
-                        relinearize=False)
+                        relinearize=False, hold_margins=False)
     Gy, Ky = output_feedback(design)
-
-    def disks(K):
-        grid = default_grid(Gy, K, n=DISK_GRID_POINTS)
-        return {f"disk_alpha_{loc}": float(multiloop_disk_margin(Gy, K, location=loc, sign=+1, omega=grid).disk.alpha)
-                for loc in ("input", "output")}
-
-    held = c.held
-    if held is not None:   # the velocity hold engaged: its loop's disk margins too
-        hold = VelocityHold.from_summary(design.summary["velocity_hold"])
-        held = dataclasses.replace(held, **disks(held_loop(Ky, hold)))
-    return dataclasses.replace(c, **disks(Ky), held=held)
+    grid = default_grid(Gy, Ky, n=DISK_GRID_POINTS)
+    alpha = {loc: float(multiloop_disk_margin(Gy, Ky, location=loc, sign=+1, omega=grid).disk.alpha)
+             for loc in ("input", "output")}
+    return dataclasses.replace(c, disk_alpha_input=alpha["input"], disk_alpha_output=alpha["output"])
 
 
 def stage_flight_designs(ctx: RunContext) -> None:
@@ -233,9 +226,6 @@ def _checks(c: FlightCriteria) -> tuple[Check, ...]:
                       "steps within 10 %",
              "table1": "Table 1: attitude rise time ≤ 1.75 s and overshoot ≤ 14 % (the paper's hover design)",
              "no_drift": "no drift: 20 s after a 3 s attitude command, the speed back within 20 % of its peak"}
-    if c.held is not None:
-        for k in ("loop_at_a_time_margins", "disk_margins", "delay"):
-            names[k] += ", also with the velocity hold engaged"
     return tuple(Check(names.get(k, k), None if ok is None else bool(ok)) for k, ok in c.passed().items())
 
 

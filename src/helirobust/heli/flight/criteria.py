@@ -233,20 +233,21 @@ def model_at_mass(design: LoadedDesign, mass_kg: float) -> control.StateSpace:
 
 
 def loop_criteria(design: LoadedDesign, model: control.StateSpace | None = None, *, delay_s: float = 0.02,
-                  multiloop: bool = True) -> LoopCriteria:
+                  multiloop: bool = True, hold_margins: bool = True) -> LoopCriteria:
     """Kept poles, margins and delay tolerance of the design's controller closed on ``model`` (default the
     exported design model; e.g. :func:`model_at_mass`).
 
     The kept poles are those of ``model`` found again among the loop's closed-loop poles within the relative
     distance of :func:`helirobust.robust.pole_table.pole_table` (1e-6), with damping below 0.5. ``multiloop``
-    False leaves the multiloop disk margins NaN (they are mu sweeps).
+    False leaves the multiloop disk margins NaN (they are mu sweeps). With ``hold_margins`` (default) a design
+    with a velocity hold is measured with the hold engaged too (``held``).
     """
     Gy, Ky = output_feedback(design, model)
     cl = control.feedback(Gy, Ky, sign=+1)
     table = pole_table(np.linalg.eigvals(np.asarray(cl.A)), np.linalg.eigvals(np.asarray(Gy.A)))
     kept = tuple(p.summary() for p in table.kept_below(LIMITS["kept_damping"]))
     hold = VelocityHold.from_summary(design.summary.get("velocity_hold"))
-    held = None if hold is None else _margins(Gy, held_loop(Ky, hold), delay_s, multiloop, ())
+    held = None if hold is None or not hold_margins else _margins(Gy, held_loop(Ky, hold), delay_s, multiloop, ())
     return _margins(Gy, Ky, delay_s, multiloop, kept, held)
 
 
@@ -357,7 +358,8 @@ def _step_errors(result, scenario: Scenario, t_stop: float) -> dict[str, float]:
 def flight_criteria(design: LoadedDesign, scenario: Scenario, *, mass_fractions=(1.0, 0.8, 1.2),
                     disturbance_rad: float = 0.01, delay_s: float | None = None, multiloop: bool = True,
                     seed: int = 0, relinearize: bool | None = None,
-                    attitude_step_rad: float = 0.05, sensor_delay_s: float | None = None) -> FlightCriteria:
+                    attitude_step_rad: float = 0.05, sensor_delay_s: float | None = None,
+                    hold_margins: bool = True) -> FlightCriteria:
     """Measure the flight criteria of an exported design (see the module docstring).
 
     Parameters
@@ -387,6 +389,9 @@ def flight_criteria(design: LoadedDesign, scenario: Scenario, *, mass_fractions=
         Sensor delay (s) of every flight but the delay criterion's; default the scenario's where it names one,
         else the design's ``[sensors] delay_s``, else none (:func:`~.design_flight.sensor_delay_source`; the
         synthetic flights, which have no delay of their own, take the design's).
+    hold_margins : bool
+        For a design with a velocity hold, measure the loop criteria with the hold engaged too (default); False
+        judges the loop of the design's controller alone (the flights fly the hold either way).
     """
     if not isinstance(design, LoadedDesign):
         raise InputError("design", f"expected a LoadedDesign (load_design), got {type(design).__name__}")
@@ -427,7 +432,7 @@ def flight_criteria(design: LoadedDesign, scenario: Scenario, *, mass_fractions=
         at_mass = None
         if relinearize:
             at_mass = loop_criteria(design, model_at_mass(design, m0 * float(f)), delay_s=delay_s,
-                                    multiloop=multiloop)
+                                    multiloop=multiloop, hold_margins=hold_margins)
         steps = _attitude_steps(lm, scenario.flight, design.config.tracking.tracked, attitude_step_rad,
                                 sensor_delay_s)
         drift = _drift(lm, scenario.flight, design.config.tracking.tracked, attitude_step_rad, sensor_delay_s)
@@ -436,7 +441,7 @@ def flight_criteria(design: LoadedDesign, scenario: Scenario, *, mass_fractions=
         masses.append(MassCriteria(float(f), m0 * float(f), dist, run.result.status.value, errs,
                                    max(errs.values(), default=math.inf), at_mass, steps, late.result.status.value,
                                    max(late_errs.values(), default=math.inf), drift))
-    own = loop_criteria(design, delay_s=delay_s, multiloop=multiloop)
+    own = loop_criteria(design, delay_s=delay_s, multiloop=multiloop, hold_margins=hold_margins)
     return FlightCriteria(design=design.config.name, scenario=scenario.name, kept_lightly_damped=kept,
                           masses=tuple(masses), loop_margins=own.loop_margins, disk_alpha_input=own.disk_alpha_input,
                           disk_alpha_output=own.disk_alpha_output, delay_s=float(delay_s),
