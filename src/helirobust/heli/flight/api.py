@@ -5,7 +5,8 @@ The loop (one flight)::
     scenario references r, output disturbances d_y, sensor noise n, input disturbances d_u
                     |
     state x(t_k) -> y_meas = (x - x_trim)[channels] + d_y + n      (sampled at the controller rate)
-                 -> controller inputs: y_meas (direct) or r - y_meas (tracking error)
+                 -> controller inputs: y_meas (direct) or r - y_meas (tracking error); with a velocity hold,
+                    r on a centred attitude axis is the braking attitude from the measured velocity
                  -> x_c[k+1] = A_d x_c[k] + B_d v[k],  y_c[k] = C_d x_c[k] + D_d v[k]
                  -> command c = u_trim + (sum of y_c driving each input) + d_u,  held over [t_k, t_k+1) (ZOH)
                  -> saturation at the actuator limits -> servo (2nd order) -> mechanical stops -> model inputs

@@ -10,7 +10,14 @@ each axis whose stick is centred: the attitude reference given to the attitude c
 * the stick's attitude command while it is deflected (``|r - r_trim| > threshold``), and
 * while it is centred, a braking attitude from the measured body velocity of that axis,
   ``r_att = K v_axis``, through a first-order low-pass of time constant ``filter_s`` that starts from the
-  stick's last command, so the switch is continuous.
+  stick's last command, so the switch is continuous, and a washout ``s / (s + washout_rad_s)`` that takes the
+  outer loop out far below its bandwidth (where an attitude design that releases the attitude may answer a
+  held attitude with the opposite speed).
+
+In discrete time (the flight kernel and the exported code, sample time ``ts``), per axis and sample:
+``b = K v``, ``l += beta (b - l)``, then ``f = r_stick`` while deflected, else ``f += alpha ((b - l) - f)``
+and the reference is ``f``; ``alpha = 1 - exp(-ts / filter_s)``, ``beta = 1 - exp(-washout ts)`` (the poles
+mapped by ``z = exp(s ts)``).
 
 The pairing and the gain come from the design model's gravity terms (:func:`velocity_hold_law`): the
 attitude ``a`` drives the body velocity ``v`` with the largest ``|dv'/da|`` (``u' = -g theta``,
@@ -178,8 +185,7 @@ class VelocityHold:
         """The hold engaged, as a linear map of the controller's measured signals ``y`` (the attitude angles
         and velocities among them, deviations from trim) to what the controller's attitude error sees:
         ``y'_att = y_att - F(s) K y_vel`` (``F`` the low-pass times the washout), every other signal passed
-        through. The loop
-        with the hold engaged is the controller ``K_y`` (as ``u = K_y y``) in series with it.
+        through. The loop with the hold engaged is the controller ``K_y`` (as ``u = K_y y``) in series with it.
 
         Raises
         ------
