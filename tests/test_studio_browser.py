@@ -9,9 +9,10 @@ the saved folder; an on-demand job shows progress and is cancelled; the signal-b
 page, has a control for its disturbance weight, whose change moves gamma, and its saved TOML gives that gamma
 in ``helirobust design``; the screenshot is not blank.
 
-The time from a changed weight to the updated page is printed, split into the server's recompute, the model
-updates and their serialization, the transfer with the page applying the patch, and the browser's redraw
-(``pytest -s`` shows it); it is never asserted. Set ``HELIROBUST_ARTIFACTS=DIR`` to keep the screenshot.
+The time from a changed weight to the updated page is printed, split as :mod:`helirobust.studio.round_trip`
+splits it (the edit reaching the server, reading the design, the recompute, serializing the update, the
+patch reaching the page, the browser's redraw; ``pytest -s`` shows it); it is never asserted. Set
+``HELIROBUST_ARTIFACTS=DIR`` to keep the screenshot.
 """
 
 from __future__ import annotations
@@ -41,6 +42,7 @@ sync_api = pytest.importorskip("playwright.sync_api", reason="Playwright is not 
 pytest.importorskip("bokeh", reason="Bokeh is not installed (pip install 'helirobust[studio]')")
 
 from helirobust.studio.app import Services  # noqa: E402
+from helirobust.studio.round_trip import EDIT_HOOK, PARTS, ROUND_TRIP_HOOK, split  # noqa: E402
 from helirobust.studio.server import StudioServer  # noqa: E402
 
 TIMEOUT_MS = 60_000
@@ -58,27 +60,12 @@ def _wait_model(page, name: str, attr: str, js_condition: str, timeout=TIMEOUT_M
         f"return {js_condition}; }}", timeout=timeout)
 
 
-#: Browser-side clock marks of one round trip (epoch ms, the server's clock too: same machine): ``edit`` when
-#: Enter is pressed in a weight's box, ``applied`` when the new gamma reaches the page's model (the patch
-#: received and applied), ``painted`` two animation frames later (the plots redrawn).
-_ROUND_TRIP_HOOK = """() => { window._hrRoundTrip = {}; const g = Bokeh.documents[0].get_model_by_name('gamma');
-  const now = () => performance.timeOrigin + performance.now();
-  g.connect(g.properties.tags.change, () => { const r = window._hrRoundTrip; r.applied = now();
-    requestAnimationFrame(() => requestAnimationFrame(() => { r.painted = now(); })); }); }"""
-_EDIT_HOOK = ("el => el.addEventListener('keydown', (e) => { if (e.key === 'Enter') { "
-              "window._hrRoundTrip.edit = performance.timeOrigin + performance.now(); } }, {capture: true})")
-
-
-def _print_round_trip(marks: dict, services, what: str) -> None:
+def _print_round_trip(page, services, what: str) -> None:
     """Print where one round trip's time went (never asserted: timings depend on the machine's load)."""
-    total = marks["painted"] - marks["edit"]
-    server = 1000 * services.timings[-1]
-    push = 1000 * services.push_timings[-1]
-    to_page = marks["applied"] - marks["edit"]
-    print(f"studio: {what}: {total:.0f} ms from the edit to the redrawn page (load average "
-          f"{os.getloadavg()[0]:.1f}): server recompute {server:.0f} ms, model updates and serialization "
-          f"{push:.0f} ms, the edit reaching the server, the patch back and the page applying it "
-          f"{to_page - server - push:.0f} ms, browser redraw {marks['painted'] - marks['applied']:.0f} ms")
+    parts = split(page.evaluate("() => window._hrRoundTrip"), services.trace[-1])
+    print(f"studio: {what}: {parts['total']:.0f} ms from the edit to the redrawn page (load average "
+          f"{os.getloadavg()[0]:.1f}): " + ", ".join(f"{name} {parts[name]:.0f} ms" for name, _, _ in PARTS
+                                                     if name != "total"))
 
 
 def _cli_gamma(toml: Path, out: Path) -> float:
@@ -152,12 +139,17 @@ def test_studio_in_chromium(studio, tmp_path, monkeypatch):
             s0 = _model(page, "src_sigma_S", "data.y")
             box = page.locator(".hr-param-S-w0 input")
             box.fill("4")
-            page.evaluate(_ROUND_TRIP_HOOK)
-            box.evaluate(_EDIT_HOOK)
+            page.evaluate(ROUND_TRIP_HOOK)
+            box.evaluate(EDIT_HOOK)
+            n_shown = len(server.services.trace)
             box.press("Enter")
             _wait_model(page, "gamma", "tags", f"v.length > 0 && v[0] !== {g0!r}")
             page.wait_for_function("() => window._hrRoundTrip.painted !== undefined", timeout=TIMEOUT_MS)
-            _print_round_trip(page.evaluate("() => window._hrRoundTrip"), server.services, "W1 w0 3 -> 4")
+            for _ in range(100):  # the server records its marks just after the patch is sent
+                if len(server.services.trace) > n_shown:
+                    break
+                page.wait_for_timeout(10)
+            _print_round_trip(page, server.services, "W1 w0 3 -> 4")
             g1 = _model(page, "gamma", "tags")[0]
             s1 = _model(page, "src_sigma_S", "data.y")
             assert g1 != g0

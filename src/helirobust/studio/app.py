@@ -84,6 +84,11 @@ class Services:
     push_timings : list of float
         Time (s) each page took to hand a new evaluation to Bokeh: the model updates and their serialization
         into one patch message (the browser test prints it as part of the round trip).
+    trace : list of dict
+        Clock marks (epoch s) of the pages' evaluations so far, for the round-trip measurement
+        (:mod:`helirobust.studio.round_trip`): ``request`` (the edit's callback ran), ``submitted`` (the design
+        read and validated), ``started`` and ``ended`` (the recompute on the worker thread), ``finished`` (back
+        on the event loop), ``pushed`` (the page's changes serialized).
     """
 
     start: Callable[[], Session]
@@ -92,14 +97,23 @@ class Services:
     out_dir: Path = field(default_factory=lambda: Path.cwd() / "studio-designs")
     timings: list = field(default_factory=list)
     push_timings: list = field(default_factory=list)
+    trace: list = field(default_factory=list)
     lock: threading.Lock = field(default_factory=threading.Lock)
 
-    def evaluate(self, config) -> Evaluation:
+    def evaluate(self, config, marks: dict | None = None) -> Evaluation:
+        started = time.time()
         with self.lock:
             ev = evaluate(config, self.models)
+        if marks is not None:
+            marks.update(started=started, ended=time.time())
         self.timings.append(ev.timing["total"])
         del self.timings[:-200]
         return ev
+
+    def record(self, marks: dict) -> None:
+        """Keep one evaluation's clock marks (the last 200)."""
+        self.trace.append(marks)
+        del self.trace[:-200]
 
 
 def _fmt(x: float, spec: str = ".3g") -> str:
@@ -151,7 +165,7 @@ class StudioPage:
         self._wanted = 0
         self._done = 0
         self._syncing = False
-        self._changed_at = time.perf_counter()
+        self._requested_at = time.time()
         self.jobs = JobRunner(lambda job: doc.add_next_tick_callback(partial(self._show_job, _snapshot(job))))
         self._build()
         self._sync_controls()
@@ -576,7 +590,7 @@ class StudioPage:
     def request(self) -> None:
         """Ask for an evaluation of the current design (coalesced with any still waiting)."""
         self._wanted += 1
-        self._changed_at = time.perf_counter()
+        self._requested_at = time.time()
         self._update_link()
         if not self._busy:
             self._submit()
@@ -593,15 +607,22 @@ class StudioPage:
             self._show_error(exc)
             return
         self.status.text = "evaluating ..."
-        future = self.services.executor.submit(self.services.evaluate, config)
-        future.add_done_callback(lambda f: self.doc.add_next_tick_callback(partial(self._finished, version, f)))
+        marks = {"request": self._requested_at, "submitted": time.time()}
+        future = self.services.executor.submit(self.services.evaluate, config, marks)
+        future.add_done_callback(
+            lambda f: self.doc.add_next_tick_callback(partial(self._finished, version, f, marks)))
 
-    def _finished(self, version: int, future) -> None:
+    def _finished(self, version: int, future, marks: dict | None = None) -> None:
         self._busy = False
         self._done = version
         exc = future.exception()
+        if marks is not None:
+            marks["finished"] = time.time()
         if exc is None:
             self._show(future.result())
+            if marks is not None:
+                marks["pushed"] = time.time()
+                self.services.record(marks)
         elif isinstance(exc, HelirobustError):
             self._show_error(exc)
         else:
@@ -646,7 +667,6 @@ class StudioPage:
         self.status.text = (f"design <b>{html.escape(ev.config.name)}</b>: recomputed in {1000 * t['total']:.0f} ms "
                             f"(synthesis {1000 * t['synthesis']:.0f} ms"
                             + (f", plant model {1000 * t['model']:.0f} ms" if t["model"] else "") + ")")
-        self.status.tags = [self._wanted]
         notes = []
         for p in ev.sigma:
             if p.bound is not None and p.tightest_margin_db < 0:
@@ -691,6 +711,7 @@ class StudioPage:
                 self._sync_tracking_options()
             finally:
                 self._syncing = False
+        self.status.tags = [self._wanted]  # last: the page has the whole update once this arrives
 
     def _update_link(self) -> None:
         q = self.session.link_query()
