@@ -113,6 +113,19 @@ def test_user_file_by_path(tmp_path):
     assert load_airframe(_write(tmp_path, doc, "my_heli.toml")).name == "my_heli"
 
 
+def test_a_file_read_again_is_the_same_airframe_until_it_changes(tmp_path):
+    """Files read before are kept (frozen airframes), keyed by their text: a rewritten file is read again, however
+    soon after (the same size and modification time would not tell it)."""
+    doc = _xcell_doc()
+    path = _write(tmp_path, doc)
+    first = load_airframe(path)
+    assert load_airframe(path) is first
+    doc["mass"]["m"] = 9.5
+    _write(tmp_path, doc)
+    again = load_airframe(path)
+    assert again is not first and again.mass.m == 9.5 and first.mass.m != 9.5
+
+
 def test_to_dict_round_trips_through_toml(tmp_path):
     a = load_airframe("xcell60")
     path = tmp_path / "copy.toml"

@@ -1,7 +1,8 @@
 """The studio in a real browser: headless Chromium (the system's, never a downloaded one) driven by Playwright.
 
 One page session, in order: the page loads from the local server alone (every request goes to 127.0.0.1);
-a weight typed into its control changes gamma and the sigma(S) plot, and the link in the address bar follows;
+a weight typed into its control changes gamma and the sigma(S) plot in one patch message, and the link in the
+address bar follows;
 a value out of range is refused by the control; switching to the S/T scheme (no weight on the controls)
 shows the CLI's message for the failed assumption while the last good design stays on screen; undo brings the
 design back; the saved TOML, run through ``helirobust design``, gives the page's gamma to 1e-6, and so does
@@ -68,15 +69,19 @@ def _print_round_trip(page, services, what: str) -> None:
                                                      if name != "total"))
 
 
-def _cli_gamma(toml: Path, out: Path) -> float:
-    """gamma of ``helirobust design --config TOML`` run as a separate process on this source tree."""
+def _cli_design(toml: Path, out: Path) -> dict:
+    """design.json of ``helirobust design --config TOML`` run as a separate process on this source tree."""
     env = dict(os.environ)
     src = str(Path(helirobust.__file__).resolve().parents[1])
     env["PYTHONPATH"] = src + os.pathsep + env.get("PYTHONPATH", "")
     res = subprocess.run([sys.executable, "-m", "helirobust.cli", "design", "--config", str(toml), "--out", str(out),
                           "--json"], capture_output=True, text=True, env=env, timeout=300)
     assert res.returncode == 0, res.stderr
-    return float(json.loads(res.stdout)["gamma"])
+    return json.loads(res.stdout)
+
+
+def _cli_gamma(toml: Path, out: Path) -> float:
+    return float(_cli_design(toml, out)["gamma"])
 
 
 @pytest.fixture(scope="module")
@@ -125,6 +130,9 @@ def test_studio_in_chromium(studio, tmp_path, monkeypatch):
             requests, errors = [], []
             page.on("request", lambda r: requests.append(r.url))
             page.on("pageerror", lambda e: errors.append(str(e)))
+            received = []  # the text frames the page receives over the websocket
+            page.on("websocket", lambda ws: ws.on("framereceived",
+                                                  lambda f: received.append(f) if isinstance(f, str) else None))
             t0 = time.perf_counter()
             page.goto(server.url)
             _wait_model(page, "gamma", "tags", "v.length > 0")
@@ -142,6 +150,7 @@ def test_studio_in_chromium(studio, tmp_path, monkeypatch):
             page.evaluate(ROUND_TRIP_HOOK)
             box.evaluate(EDIT_HOOK)
             n_shown = len(server.services.trace)
+            received.clear()
             box.press("Enter")
             _wait_model(page, "gamma", "tags", f"v.length > 0 && v[0] !== {g0!r}")
             page.wait_for_function("() => window._hrRoundTrip.painted !== undefined", timeout=TIMEOUT_MS)
@@ -150,6 +159,10 @@ def test_studio_in_chromium(studio, tmp_path, monkeypatch):
                     break
                 page.wait_for_timeout(10)
             _print_round_trip(page, server.services, "W1 w0 3 -> 4")
+            # the update is one patch message: the plots' data with the new gamma and the status line
+            with_data = [f for f in received if "ColumnDataChanged" in f]
+            assert len(with_data) == 1, f"the update came in {len(with_data)} messages"
+            assert "hr-gamma-value" in with_data[0] and '"tags"' in with_data[0]
             g1 = _model(page, "gamma", "tags")[0]
             s1 = _model(page, "src_sigma_S", "data.y")
             assert g1 != g0
@@ -252,6 +265,67 @@ def test_studio_in_chromium(studio, tmp_path, monkeypatch):
             if keep:
                 Path(keep).mkdir(parents=True, exist_ok=True)
                 shutil.copy(shot, Path(keep) / "studio-screenshot.png")
+            assert not errors, f"page errors: {errors}"
+        finally:
+            browser.close()
+
+
+@requires_chromium
+def test_loop_shaping_in_chromium(studio, tmp_path):
+    """The loop-shaping scheme chosen in the page: its precompensator W1 has controls of its own; a change of its
+    crossover moves gamma, the stability margin epsilon and the sigma plots; the saved TOML, run through
+    ``helirobust design``, gives the page's gamma and gamma_opt to 1e-6 (so its epsilon_max = 1/gamma_opt and
+    its epsilon, the verified 1/||Fl(P, K)||)."""
+    server, out = studio
+    with sync_api.sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox", "--disable-gpu"])
+        try:
+            page = browser.new_page(viewport={"width": 1700, "height": 1250})
+            errors = []
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            page.goto(server.url)
+            _wait_model(page, "gamma", "tags", "v.length > 0")
+            g_mixed = _model(page, "gamma", "tags")[0]
+            page.locator(".hr-scheme select").select_option("loop-shaping")
+            _wait_model(page, "gamma", "tags", f"v.length === 4 && v[0] !== {g_mixed!r}")
+            page.wait_for_selector(".hr-ok", timeout=TIMEOUT_MS)
+            assert "loop-shaping" in _model(page, "gamma", "text") and "epsilon_max" in _model(page, "gamma", "text")
+            g0, gopt0, eps_max0, eps0 = _model(page, "gamma", "tags")
+            # epsilon_max = 1/gamma_opt, and the controller at gamma_rel x gamma_opt keeps epsilon >= 1/gamma
+            assert eps_max0 == pytest.approx(1 / gopt0, rel=1e-9) and eps0 >= (1 - 1e-6) / g0
+            s0 = _model(page, "src_sigma_S", "data.y")
+            assert _model(page, "src_bound_S", "data.y") == []  # the shaping weights bound no closed-loop map
+
+            page.evaluate(ROUND_TRIP_HOOK)
+            box = page.locator(".hr-param-pre-w0 input")
+            box.evaluate(EDIT_HOOK)
+            n_shown = len(server.services.trace)
+            box.fill("3")
+            box.press("Enter")
+            _wait_model(page, "gamma", "tags", f"v[0] !== {g0!r}")
+            page.wait_for_function("() => window._hrRoundTrip.painted !== undefined", timeout=TIMEOUT_MS)
+            for _ in range(100):
+                if len(server.services.trace) > n_shown:
+                    break
+                page.wait_for_timeout(10)
+            _print_round_trip(page, server.services, "loop-shaping W1 w0 2 -> 3")
+            g1, gopt1, eps_max1, eps1 = _model(page, "gamma", "tags")
+            assert eps1 != eps0 and eps_max1 != eps_max0
+            assert eps_max1 == pytest.approx(1 / gopt1, rel=1e-9) and eps1 >= (1 - 1e-6) / g1
+            s1 = _model(page, "src_sigma_S", "data.y")
+            assert len(s1) == len(s0) and not np.allclose(s1, s0), "sigma(S) did not change"
+            page.wait_for_function("() => window.location.search.includes('w.pre.w0=3.0')", timeout=TIMEOUT_MS)
+
+            page.locator(".hr-save_path input").fill(str(out / "hover-loop-shaping"))
+            page.locator(".hr-save_path input").press("Enter")
+            page.locator(".hr-save_toml button").click()
+            page.wait_for_function("() => Bokeh.documents[0].get_model_by_name('saved').text"
+                                   ".includes('hover-loop-shaping.toml')", timeout=TIMEOUT_MS)
+            saved = load_design_config(out / "hover-loop-shaping.toml")
+            assert saved.scheme == "loop-shaping" and saved.raw["weights"]["pre"]["w0"] == 3.0
+            cli = _cli_design(out / "hover-loop-shaping.toml", tmp_path / "cli-loop-shaping")
+            assert float(cli["gamma"]) == pytest.approx(g1, rel=1e-6, abs=0)
+            assert float(cli["gamma_opt"]) == pytest.approx(gopt1, rel=1e-6, abs=0)
             assert not errors, f"page errors: {errors}"
         finally:
             browser.close()

@@ -110,3 +110,23 @@ def test_signal_based_designs_are_drawn_against_their_error_and_control_weights(
         p = ev.panel(role)
         assert p.bound is not None and np.all(p.sigma <= p.gamma * p.bound * (1 + 1e-6))
     assert ev.panel("T").bound is None
+
+
+@pytest.mark.parametrize("name", ["hover", "hover-velocity"])
+def test_closed_loop_is_the_loop_models(name):
+    """The studio places each new controller in the loop by matrix products (its cached wiring); the loop must be
+    the one helirobust.heli.loop_model.closed_loop builds by signal names (independent construction), names and
+    matrices, for a second controller of the same names too."""
+    from helirobust.heli.design import synthesize
+    from helirobust.studio.compute import ModelCache, _closed_loop
+
+    config = load_design_config(name)
+    G, tp = ModelCache().get(config)
+    for c in (config, config.with_values({"synthesis.gamma_rel": 1.2})):
+        K = synthesize(c, G).controller
+        mine = _closed_loop(G, K, tp, c.name)
+        ref = closed_loop(LoopModel(plant=G, controller=K, trim_point=tp, name=c.name))
+        assert (list(mine.input_labels), list(mine.output_labels), list(mine.state_labels)) == (
+            list(ref.input_labels), list(ref.output_labels), list(ref.state_labels))
+        for M in "ABCD":
+            np.testing.assert_allclose(getattr(mine, M), getattr(ref, M), rtol=0, atol=1e-12)

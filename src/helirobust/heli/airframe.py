@@ -616,16 +616,30 @@ def _preset_paths() -> dict[str, Path]:
     return {p.stem: p for p in sorted(PRESET_DIR.glob("*.toml"))}
 
 
+#: Airframes read so far, keyed by the file and its text: every parse of a design file reads its airframe, and
+#: the studio parses the design on each change (parsing and validating the TOML took about 6 ms; reading the
+#: text again is cheap, and tells a rewritten file). An Airframe is frozen, so the same one is handed out again.
+_READ: dict[tuple[str, str], Airframe] = {}
+_READ_SIZE = 32
+
+
 def _read(path: Path) -> Airframe:
     try:
         text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError as exc:
         raise AirframeError("<file>", f"not UTF-8 text ({exc.reason})", str(path)) from None
+    key = (str(path), text)
+    if key in _READ:
+        return _READ[key]
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise AirframeError("<file>", f"not valid TOML: {exc}", str(path)) from None
-    return parse_airframe(data, source=str(path), default_name=path.stem)
+    airframe = parse_airframe(data, source=str(path), default_name=path.stem)
+    if len(_READ) >= _READ_SIZE:
+        _READ.pop(next(iter(_READ)))
+    _READ[key] = airframe
+    return airframe
 
 
 def load_airframe(name_or_path: str | Path) -> Airframe:

@@ -29,7 +29,6 @@ import numpy as np
 from bokeh.layouts import column, row
 from bokeh.models import (Button, ColumnDataSource, CustomJS, DataTable, Div, MultiChoice, NumberFormatter,
                           Range1d, Select, Slider, Spinner, TableColumn, TextInput)
-from bokeh.palettes import Category10_10
 from bokeh.plotting import figure
 
 from ..errors import HelirobustError
@@ -39,6 +38,8 @@ from ..heli.scenarios import list_scenarios
 from .compute import OMEGA, RESPONSE_DURATION_S, Evaluation, ModelCache, evaluate
 from .export import export_figures, save_folder, save_toml
 from .jobs import JOBS, FamilyResult, FlightResult, Job, JobRunner, MuSweep
+from .patch import one_patch
+from .plot_data import fit_range, line_data, set_data
 from .session import (LOOP_SHAPING, ROLES, SHAPING_ROLES, SIGNAL_BASED, SIGNAL_ROLES, Session, apply_query,
                       parameter_kind, parameter_range, plant_file_design, schemes, weight_forms)
 
@@ -58,7 +59,12 @@ _TEMPLATE = """{% from macros import embed %}
     {{ embed(roots.progress) }}
   </div>
   <div style="display: flex; flex-direction: column; gap: 4px">
-    {{ embed(roots.status) }} {{ embed(roots.gamma) }} {{ embed(roots.warning) }} {{ embed(roots.plots) }}
+    {{ embed(roots.status) }} {{ embed(roots.gamma) }} {{ embed(roots.warning) }}
+    <div style="display: grid; grid-template-columns: repeat(3, max-content); gap: 4px">
+      {{ embed(roots.sigma_S) }} {{ embed(roots.sigma_KS) }} {{ embed(roots.sigma_T) }}
+      {{ embed(roots.poles) }} {{ embed(roots.steps) }} {{ embed(roots.disturbance) }}
+      {{ embed(roots.margins) }} {{ embed(roots.job) }} {{ embed(roots.mu) }}
+    </div>
   </div>
 </div>
 {% endblock %}"""
@@ -88,7 +94,7 @@ class Services:
         Clock marks (epoch s) of the pages' evaluations so far, for the round-trip measurement
         (:mod:`helirobust.studio.round_trip`): ``request`` (the edit's callback ran), ``submitted`` (the design
         read and validated), ``started`` and ``ended`` (the recompute on the worker thread), ``finished`` (back
-        on the event loop), ``pushed`` (the page's changes serialized).
+        on the event loop), ``pushed`` (the patch message serialized).
     """
 
     start: Callable[[], Session]
@@ -253,13 +259,13 @@ class StudioPage:
             name="controls")
         on_demand = column(Div(text="<b>On demand</b>"), self.scenario, row(*self.job_buttons[:2]),
                            row(*self.job_buttons[2:], self.cancel), width=350, name="on_demand")
-        plots = column(row(*self.sigma_figs), row(self.pole_fig, self.step_fig, self.dist_fig),
-                       row(self.margin_table, self.job_fig, self.mu_fig), name="plots")
-        # Every text that changes on an update is a root of its own: BokehJS lays out the whole root of a
-        # changed text again (every plot's axes measured), so one shared root would be laid out several times
-        # per update. The template places the roots (docs/studio.md, "Speed").
+        # Every text and plot that changes on an update is a root of its own: BokehJS lays out the whole root of
+        # a changed text again (every plot's axes measured), and a plot whose axis labels changed width lays out
+        # its root again, so one shared root would be laid out several times per update. The template places the
+        # roots (docs/studio.md, "Speed").
         for root in (controls, self.saved, self.link, on_demand, self.progress, self.status, self.gamma, self.warning,
-                     plots):
+                     *self.sigma_figs, self.pole_fig, self.step_fig, self.dist_fig, self.margin_table, self.job_fig,
+                     self.mu_fig):
             self.doc.add_root(root)
         self.doc.template = _TEMPLATE
         self.doc.title = "helirobust studio"
@@ -269,7 +275,8 @@ class StudioPage:
         for role in ROLES:
             # the frequency grid is fixed, so is the x range: a change recomputes and re-lays out the y axis only
             f = figure(title=f"sigma_max({role})", x_axis_type="log", y_axis_type="log", name=f"sigma_{role}",
-                       x_axis_label="rad/s", x_range=Range1d(float(OMEGA[0]), float(OMEGA[-1])), **_PLOT)
+                       x_axis_label="rad/s", x_range=Range1d(float(OMEGA[0]), float(OMEGA[-1])),
+                       y_range=Range1d(1e-3, 10.0), **_PLOT)
             src = {k: ColumnDataSource(data=dict(x=[], y=[]), name=f"src_{k}_{role}")
                    for k in ("sigma", "bound", "scaled", "tight")}
             f.line("x", "y", source=src["sigma"], line_width=2, legend_label=f"sigma_max({role})")
@@ -282,16 +289,17 @@ class StudioPage:
             self.sigma_figs.append(f)
         self.pole_src = ColumnDataSource(data=dict(x=[], y=[], kind=[], color=[]))
         self.pole_fig = figure(title="closed-loop poles", name="poles", x_axis_label="Re (1/s)",
-                               y_axis_label="Im (rad/s)", **_PLOT)
+                               y_axis_label="Im (rad/s)", x_range=Range1d(-1.0, 0.1), y_range=Range1d(-1.0, 1.0),
+                               **_PLOT)
         self.pole_fig.scatter("x", "y", source=self.pole_src, marker="x", size=9, color="color", legend_field="kind")
         self.pole_fig.legend.location = "top_left"
         self.pole_fig.legend.label_text_font_size = "8pt"
         self.step_src = ColumnDataSource(data=dict(xs=[], ys=[], label=[], color=[], dash=[]))
         self.step_fig = figure(title="unit steps (linear)", name="steps", x_axis_label="s",
-                               x_range=Range1d(0.0, RESPONSE_DURATION_S), **_PLOT)
+                               x_range=Range1d(0.0, RESPONSE_DURATION_S), y_range=Range1d(-0.1, 1.1), **_PLOT)
         self.dist_src = ColumnDataSource(data=dict(xs=[], ys=[], label=[], color=[], dash=[]))
         self.dist_fig = figure(title="unit input disturbance (linear)", name="disturbance", x_axis_label="s",
-                               x_range=Range1d(0.0, RESPONSE_DURATION_S), **_PLOT)
+                               x_range=Range1d(0.0, RESPONSE_DURATION_S), y_range=Range1d(-1.0, 1.0), **_PLOT)
         for f, src in ((self.step_fig, self.step_src), (self.dist_fig, self.dist_src)):
             f.multi_line("xs", "ys", source=src, color="color", line_dash="dash", legend_field="label", line_width=2)
             f.legend.label_text_font_size = "8pt"
@@ -591,9 +599,10 @@ class StudioPage:
         """Ask for an evaluation of the current design (coalesced with any still waiting)."""
         self._wanted += 1
         self._requested_at = time.time()
-        self._update_link()
-        if not self._busy:
-            self._submit()
+        with one_patch(self.doc):
+            self._update_link()
+            if not self._busy:
+                self._submit()
 
     def _submit(self) -> None:
         self._busy = True
@@ -644,13 +653,10 @@ class StudioPage:
         self.status.tags = [self._wanted]
 
     def _show(self, ev: Evaluation) -> None:
-        # one message for every change below, so the page lays out and redraws once
+        # one message for every change below, so the page applies it in one go and redraws once
         t0 = time.perf_counter()
-        self.doc.hold("combine")
-        try:
+        with one_patch(self.doc):
             self._show_evaluation(ev)
-        finally:
-            self.doc.unhold()  # serializes the held changes into one patch message
         self.services.push_timings.append(time.perf_counter() - t0)
         del self.services.push_timings[:-200]
 
@@ -663,7 +669,9 @@ class StudioPage:
                               f", epsilon_max = <b class='hr-epsilon-max'>{ev.epsilon[0]:.4g}</b>, epsilon = "
                               f"<b class='hr-epsilon'>{ev.epsilon[1]:.4g}</b>") + "</span> "
                            f"({ev.config.scheme}, controller order {ev.controller.nstates})")
-        self.gamma.tags = [float(ev.gamma)]
+        # the numbers themselves, for scripts and tests: gamma, gamma_opt (and epsilon_max, epsilon)
+        self.gamma.tags = [float(ev.gamma), float(ev.gamma_opt)] + ([] if ev.epsilon is None else
+                                                                   [float(e) for e in ev.epsilon])
         self.status.text = (f"design <b>{html.escape(ev.config.name)}</b>: recomputed in {1000 * t['total']:.0f} ms "
                             f"(synthesis {1000 * t['synthesis']:.0f} ms"
                             + (f", plant model {1000 * t['model']:.0f} ms" if t["model"] else "") + ")")
@@ -682,25 +690,33 @@ class StudioPage:
         self.warning.text = ("<div class='hr-ok' style='padding:6px;background:#eef7ee;border:1px solid #5cb85c'>"
                              "every H-infinity assumption holds; closed loop stable"
                              + "".join(f"<br>note: {html.escape(n)}" for n in notes) + "</div>")
-        for p in ev.sigma:
+        for p, fig in zip(ev.sigma, self.sigma_figs):
             src = self.sigma_src[p.role]
-            _set_data(src["sigma"], dict(x=p.omega, y=p.sigma))
+            set_data(src["sigma"], dict(x=p.omega, y=p.sigma))
             if p.bound is None:
                 for k in ("bound", "scaled", "tight"):
-                    _set_data(src[k], dict(x=[], y=[]))
+                    set_data(src[k], dict(x=[], y=[]))
+                fit_range(fig.y_range, [p.sigma], log=True)
             else:
-                _set_data(src["bound"], dict(x=p.omega, y=p.bound))
-                _set_data(src["scaled"], dict(x=p.omega, y=p.gamma * p.bound))
+                set_data(src["bound"], dict(x=p.omega, y=p.bound))
+                set_data(src["scaled"], dict(x=p.omega, y=p.gamma * p.bound))
                 k = p.tightest_index
-                _set_data(src["tight"], dict(x=[float(p.omega[k])], y=[float(p.sigma[k])]))
+                set_data(src["tight"], dict(x=[float(p.omega[k])], y=[float(p.sigma[k])]))
+                fit_range(fig.y_range, [p.sigma, p.bound, p.gamma * p.bound], log=True)
         pm = ev.poles
         kinds = np.where(pm.cancelled, "cancelled plant mode", "closed-loop pole")
-        _set_data(self.pole_src, dict(x=pm.closed_loop.real, y=pm.closed_loop.imag, kind=list(kinds),
+        cl = pm.closed_loop
+        set_data(self.pole_src, dict(x=cl.real, y=cl.imag, kind=list(kinds),
                                       color=["firebrick" if c else "navy" for c in pm.cancelled]))
-        _set_data(self.step_src, _lines(ev.responses.t, ev.responses.steps, "step"))
-        _set_data(self.dist_src, _lines(ev.responses.t, ev.responses.disturbances, "du"))
+        fit_range(self.pole_fig.x_range, [cl.real, [0.0]])
+        fit_range(self.pole_fig.y_range, [cl.imag, -cl.imag])
+        for src, fig, runs, prefix in ((self.step_src, self.step_fig, ev.responses.steps, "step"),
+                                       (self.dist_src, self.dist_fig, ev.responses.disturbances, "du")):
+            lines = line_data(ev.responses.t, runs, prefix)
+            set_data(src, lines)
+            fit_range(fig.y_range, lines["ys"])
         m = ev.margins
-        _set_data(self.margin_src, dict(channel=[x.channel for x in m], disk_alpha=[x.disk_alpha for x in m],
+        set_data(self.margin_src, dict(channel=[x.channel for x in m], disk_alpha=[x.disk_alpha for x in m],
                                         disk_gm=[x.disk_gain_margin_db for x in m],
                                         disk_pm=[x.disk_phase_margin_deg for x in m],
                                         gm=[x.gain_margin_db for x in m], pm=[x.phase_margin_deg for x in m],
@@ -785,15 +801,15 @@ class StudioPage:
     def _show_job_result(self, job: "_JobView") -> None:
         r = job.result
         if isinstance(r, FlightResult):
-            data = _lines(r.t, {"flight": r.outputs}, "nonlinear")
-            ref = _lines(r.t, {"reference": r.references}, "ref")
+            data = line_data(r.t, {"flight": r.outputs}, "nonlinear")
+            ref = line_data(r.t, {"reference": r.references}, "ref")
             self.job_src.data = {k: data[k] + ref[k] for k in data}
             self.job_fig.title.text = f"nonlinear flight: {r.scenario} ({r.status})"
         elif isinstance(r, FamilyResult):
             first = r.steps[r.deltas[0]]
             ch = next(iter(first))
             runs = {f"{m:.2f} kg": {ch: r.steps[d][ch][ch]} for d, m in zip(r.deltas, r.masses_kg)}
-            self.job_src.data = _lines(r.t, runs, "")
+            self.job_src.data = line_data(r.t, runs, "")
             self.job_fig.title.text = f"mass family: {ch} after a unit step on its reference"
         elif isinstance(r, MuSweep):
             self.mu_src.data = dict(xs=[r.omega, r.omega], ys=[r.upper, r.lower], label=["upper", "lower"],
@@ -826,45 +842,6 @@ def _step(v: float) -> float:
     if not (v > 0 and math.isfinite(v)):
         return 0.1
     return float(f"{0.05 * v:.0e}")
-
-
-def _same(a, b) -> bool:
-    """Whether two columns of a data source hold the same values (arrays, or lists of arrays for multi_line)."""
-    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
-        return np.shape(a) == np.shape(b) and bool(np.array_equal(a, b))
-    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
-        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
-    return a == b
-
-
-def _set_data(source: ColumnDataSource, data: dict) -> None:
-    """Send only what changed: the columns whose values differ, or the whole data when its shape changed.
-
-    A weight change moves sigma(S) but not the frequency grid, nor usually the other maps' bounds or the
-    steps' time axis: sending the unchanged columns again would be most of each update's bytes, and BokehJS
-    redraws a plot only when one of its sources changes.
-    """
-    old = source.data
-    lengths = {len(v) for v in data.values()}
-    if set(old) != set(data) or len(lengths) > 1 or {len(v) for v in old.values()} != lengths:
-        source.data = data
-        return
-    changed = {k: v for k, v in data.items() if not _same(old[k], v)}
-    if changed:
-        source.data.update(changed)
-
-
-def _lines(t: np.ndarray, runs: dict, prefix: str) -> dict:
-    """multi_line data: one line per (run, output); the run's own channel solid, the others dashed."""
-    xs, ys, label, color, dash = [], [], [], [], []
-    for i, (run, outs) in enumerate(runs.items()):
-        for j, (out, y) in enumerate(outs.items()):
-            xs.append(np.asarray(t))
-            ys.append(np.asarray(y))
-            label.append(f"{prefix} {run}: {out}".strip())
-            color.append(Category10_10[(i * 3 + j) % 10])
-            dash.append("solid" if out == run or len(outs) == 1 or prefix in ("nonlinear",) else "dashed")
-    return dict(xs=xs, ys=ys, label=label, color=color, dash=dash)
 
 
 def make_document(services: Services) -> Callable:

@@ -14,9 +14,10 @@ a weight change does not need them).
 
 **The loop.** Everything after the synthesis is read off one closed loop,
 :func:`helirobust.heli.loop_model.closed_loop` (inputs ``ref_<t>``, ``du_<c>``, ...; outputs the plant outputs,
-``cmd_<c>``, ``e_<t>``): ``S = ref -> e``, ``KS = ref -> cmd``, ``T = ref -> y_t`` (the maps the
-mixed-sensitivity plant weights; :mod:`helirobust.robust.conditions`), and the time responses are simulated
-on it exactly (:func:`helirobust.robust.lsim.simulate`, zero-order hold, exact for steps).
+``cmd_<c>``, ``e_<t>``; the controller placed in it by matrix products, see ``_Wiring``): ``S = ref -> e``,
+``KS = ref -> cmd``, ``T = ref -> y_t`` (the maps the mixed-sensitivity plant weights;
+:mod:`helirobust.robust.conditions`), and the time responses are simulated on it exactly
+(:func:`helirobust.robust.lsim.simulate`, zero-order hold, exact for steps).
 
 **Cancelled modes.** The S/KS design cancels the stable poles of the plant with zeros of the controller
 (Skogestad & Postlethwaite, *Multivariable Feedback Control*, 2nd ed., Sec. 3.8, "pole-zero cancellations
@@ -42,7 +43,7 @@ import numpy as np
 from ..errors import NumericalError
 from ..heli.baselines import feedback_form
 from ..heli.design import DesignConfig, build_model, synthesize
-from ..heli.loop_model import LoopModel, closed_loop
+from ..heli.loop_model import LoopModel, close_matrices, closed_loop_names
 from ..heli.trim import TrimPoint
 from ..robust.freqresp import freqresp, singular_values
 from ..robust.hinf import HinfResult
@@ -50,7 +51,7 @@ from ..robust.loopshaping_plant import LoopShapingSpec
 from ..robust.lsim import simulate
 from ..robust.margins import loop_at_a_time
 from ..robust.mixsyn import channel_weight
-from ..robust.plant import GeneralizedPlant, reorder
+from ..robust.plant import GeneralizedPlant, named_ss, reorder
 from ..robust.pole_table import PoleTable, pole_table
 
 __all__ = [
@@ -323,6 +324,63 @@ class ModelCache:
         return self._models[k]
 
 
+@dataclass(frozen=True)
+class _Wiring:
+    """Where a controller sits in the loop's interconnection ``H`` (:meth:`LoopModel.interconnection`).
+
+    ``H`` joins the controller to static junctions (errors, sensors, actuators) without feedback through the
+    controller, so it is affine in the controller: ``H = (A_K, B_K L_in, L_out C_K, D_0 + L_out D_K L_in)``. Two
+    probe controllers with the controller's signal names give ``L_in`` (``B`` of a probe with ``B = I``),
+    ``L_out`` (``C`` of a probe with ``C = I``) and ``D_0``; every later controller with those names is placed by
+    four matrix products instead of python-control's interconnection by signal names (about 9 ms a change).
+    """
+
+    L_in: np.ndarray
+    L_out: np.ndarray
+    D0: np.ndarray
+    inputs: tuple
+    outputs: tuple
+
+    @classmethod
+    def probe(cls, G: control.StateSpace, K: control.StateSpace) -> "_Wiring":
+        ni, no = K.ninputs, K.noutputs
+        names = dict(inputs=list(K.input_labels), outputs=list(K.output_labels), name="K")
+        h_in = LoopModel(plant=G, controller=named_ss(np.zeros((ni, ni)), np.eye(ni), np.zeros((no, ni)),
+                                                      np.zeros((no, ni)), 0, states=[f"p{i}" for i in range(ni)],
+                                                      **names)).interconnection()
+        h_out = LoopModel(plant=G, controller=named_ss(np.zeros((no, no)), np.zeros((no, ni)), np.eye(no),
+                                                       np.zeros((no, ni)), 0, states=[f"p{i}" for i in range(no)],
+                                                       **names)).interconnection()
+        return cls(np.asarray(h_in.B), np.asarray(h_out.C), np.asarray(h_in.D), tuple(h_in.input_labels),
+                   tuple(h_in.output_labels))
+
+    def interconnection(self, K: control.StateSpace) -> control.StateSpace:
+        A, B, C, D = (np.asarray(M, dtype=float) for M in (K.A, K.B, K.C, K.D))
+        return named_ss(A, B @ self.L_in, self.L_out @ C, self.D0 + self.L_out @ D @ self.L_in, 0,
+                        inputs=self.inputs, outputs=self.outputs,
+                        states=[f"K_{x}" for x in K.state_labels] if K.nstates else None, name="H")
+
+
+#: Wirings found so far, by the plant's and the controller's signal names.
+_WIRINGS: dict[tuple, _Wiring] = {}
+
+
+def _closed_loop(G: control.StateSpace, K: control.StateSpace, tp: TrimPoint | None, name: str) -> control.StateSpace:
+    """:func:`helirobust.heli.loop_model.closed_loop` of ``(G, K)``, the nominal continuous loop, with the
+    controller placed in the interconnection by its cached :class:`_Wiring`."""
+    loop = LoopModel(plant=G, controller=K, trim_point=tp, name=name)
+    key = tuple(tuple(x) for x in (G.input_labels, G.output_labels, G.state_labels, K.input_labels,
+                                   K.output_labels))
+    if key not in _WIRINGS:
+        if len(_WIRINGS) >= 16:
+            _WIRINGS.pop(next(iter(_WIRINGS)))
+        _WIRINGS[key] = _Wiring.probe(G, K)
+    H = _WIRINGS[key].interconnection(K)
+    A, B, C, D = close_matrices(loop, H, loop.plant_matrices(None))
+    ins, outs, states = closed_loop_names(loop, H)
+    return named_ss(A, B, C, D, 0, inputs=ins, outputs=outs, states=states or None, name="closed_loop")
+
+
 def _sigma_max(H: np.ndarray) -> np.ndarray:
     return singular_values(H)[:, 0]
 
@@ -433,7 +491,7 @@ def evaluate(config: DesignConfig, models: ModelCache | None = None, *, time_lim
     timing["synthesis"] = t2 - t1
     K = res.controller
     tracked, controls = config.tracking.tracked, config.plant.controls
-    CL = closed_loop(LoopModel(plant=G, controller=K, trim_point=tp, name=config.name))
+    CL = _closed_loop(G, K, tp, config.name)
     poles = _poles(CL, G, K)
     if poles.spectral_abscissa >= 0:
         raise NumericalError(f"the closed loop is unstable (pole at {poles.spectral_abscissa:.3g} 1/s)")
