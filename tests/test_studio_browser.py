@@ -135,7 +135,7 @@ def test_studio_in_chromium(studio, tmp_path, monkeypatch):
                                                   lambda f: received.append(f) if isinstance(f, str) else None))
             t0 = time.perf_counter()
             page.goto(server.url)
-            _wait_model(page, "gamma", "tags", "v.length > 0")
+            _wait_model(page, "numbers", "tags", "v.length > 0")
             print(f"\nstudio: first page with the hover design in {time.perf_counter() - t0:.1f} s")
 
             # 1. everything comes from the local server
@@ -143,7 +143,7 @@ def test_studio_in_chromium(studio, tmp_path, monkeypatch):
             assert hosts == {f"127.0.0.1:{port}"}, f"requests left the local server: {sorted(hosts)}"
 
             # 2. a weight change updates gamma, the sigma plot and the link
-            g0 = _model(page, "gamma", "tags")[0]
+            g0 = _model(page, "numbers", "tags")[0]
             s0 = _model(page, "src_sigma_S", "data.y")
             box = page.locator(".hr-param-S-w0 input")
             box.fill("4")
@@ -152,7 +152,7 @@ def test_studio_in_chromium(studio, tmp_path, monkeypatch):
             n_shown = len(server.services.trace)
             received.clear()
             box.press("Enter")
-            _wait_model(page, "gamma", "tags", f"v.length > 0 && v[0] !== {g0!r}")
+            _wait_model(page, "numbers", "tags", f"v.length > 0 && v[0] !== {g0!r}")
             page.wait_for_function("() => window._hrRoundTrip.painted !== undefined", timeout=TIMEOUT_MS)
             for _ in range(100):  # the server records its marks just after the patch is sent
                 if len(server.services.trace) > n_shown:
@@ -163,7 +163,7 @@ def test_studio_in_chromium(studio, tmp_path, monkeypatch):
             with_data = [f for f in received if "ColumnDataChanged" in f]
             assert len(with_data) == 1, f"the update came in {len(with_data)} messages"
             assert "hr-gamma-value" in with_data[0] and '"tags"' in with_data[0]
-            g1 = _model(page, "gamma", "tags")[0]
+            g1 = _model(page, "numbers", "tags")[0]
             s1 = _model(page, "src_sigma_S", "data.y")
             assert g1 != g0
             assert len(s1) == len(s0) and not np.allclose(s1, s0), "sigma(S) did not change"
@@ -178,7 +178,7 @@ def test_studio_in_chromium(studio, tmp_path, monkeypatch):
 
             box.fill("4")
             box.press("Enter")
-            _wait_model(page, "gamma", "tags", f"v[0] === {g1!r}")
+            _wait_model(page, "numbers", "tags", f"v[0] === {g1!r}")
 
             # 4. an assumption failure: the CLI's words, and the last good design still on screen
             page.locator(".hr-scheme select").select_option("S/T")
@@ -187,13 +187,13 @@ def test_studio_in_chromium(studio, tmp_path, monkeypatch):
             assert "assumption A2: D12 full column rank fails" in warning, warning
             assert "The control signal needs a weight with nonzero high-frequency gain" in warning
             assert "last good design" in _model(page, "status", "text")
-            assert _model(page, "gamma", "tags")[0] == g1
+            assert _model(page, "numbers", "tags")[0] == g1
             assert _model(page, "src_sigma_S", "data.y") == s1
 
             # 5. undo returns to the good design
             page.locator(".hr-undo button").click()
             page.wait_for_selector(".hr-ok", timeout=TIMEOUT_MS)
-            assert _model(page, "gamma", "tags")[0] == g1
+            assert _model(page, "numbers", "tags")[0] == g1
 
             # 6. save: helirobust design on the saved TOML (and the saved folder) gives the page's gamma
             page.locator(".hr-save_path input").fill(str(out / "hover-w0-4"))
@@ -232,17 +232,17 @@ def test_studio_in_chromium(studio, tmp_path, monkeypatch):
 
             # 8. the signal-based scheme: its disturbance weight has controls of its own; a change moves gamma, and
             #    the saved TOML gives that gamma in helirobust design
-            g_mixed = _model(page, "gamma", "tags")[0]
+            g_mixed = _model(page, "numbers", "tags")[0]
             page.locator(".hr-scheme select").select_option("signal-based")
-            _wait_model(page, "gamma", "tags", f"v[0] !== {g_mixed!r}")
+            _wait_model(page, "numbers", "tags", f"v[0] !== {g_mixed!r}")
             page.wait_for_selector(".hr-ok", timeout=TIMEOUT_MS)
             assert "signal-based" in _model(page, "gamma", "text")
-            g_sb = _model(page, "gamma", "tags")[0]
+            g_sb = _model(page, "numbers", "tags")[0]
             wd = page.locator(".hr-param-disturbance-gain input")
             wd.fill("0.05")
             wd.press("Enter")
-            _wait_model(page, "gamma", "tags", f"v[0] !== {g_sb!r}")
-            g_wd = _model(page, "gamma", "tags")[0]
+            _wait_model(page, "numbers", "tags", f"v[0] !== {g_sb!r}")
+            g_wd = _model(page, "numbers", "tags")[0]
             page.wait_for_function("() => window.location.search.includes('w.disturbance.gain=0.05')",
                                    timeout=TIMEOUT_MS)
             page.locator(".hr-save_path input").fill(str(out / "hover-signal"))
@@ -284,13 +284,13 @@ def test_loop_shaping_in_chromium(studio, tmp_path):
             errors = []
             page.on("pageerror", lambda e: errors.append(str(e)))
             page.goto(server.url)
-            _wait_model(page, "gamma", "tags", "v.length > 0")
-            g_mixed = _model(page, "gamma", "tags")[0]
+            _wait_model(page, "numbers", "tags", "v.length > 0")
+            g_mixed = _model(page, "numbers", "tags")[0]
             page.locator(".hr-scheme select").select_option("loop-shaping")
-            _wait_model(page, "gamma", "tags", f"v.length === 4 && v[0] !== {g_mixed!r}")
+            _wait_model(page, "numbers", "tags", f"v.length === 4 && v[0] !== {g_mixed!r}")
             page.wait_for_selector(".hr-ok", timeout=TIMEOUT_MS)
             assert "loop-shaping" in _model(page, "gamma", "text") and "epsilon_max" in _model(page, "gamma", "text")
-            g0, gopt0, eps_max0, eps0 = _model(page, "gamma", "tags")
+            g0, gopt0, eps_max0, eps0 = _model(page, "numbers", "tags")
             # epsilon_max = 1/gamma_opt, and the controller at gamma_rel x gamma_opt keeps epsilon >= 1/gamma
             assert eps_max0 == pytest.approx(1 / gopt0, rel=1e-9) and eps0 >= (1 - 1e-6) / g0
             s0 = _model(page, "src_sigma_S", "data.y")
@@ -302,14 +302,14 @@ def test_loop_shaping_in_chromium(studio, tmp_path):
             n_shown = len(server.services.trace)
             box.fill("3")
             box.press("Enter")
-            _wait_model(page, "gamma", "tags", f"v[0] !== {g0!r}")
+            _wait_model(page, "numbers", "tags", f"v[0] !== {g0!r}")
             page.wait_for_function("() => window._hrRoundTrip.painted !== undefined", timeout=TIMEOUT_MS)
             for _ in range(100):
                 if len(server.services.trace) > n_shown:
                     break
                 page.wait_for_timeout(10)
             _print_round_trip(page, server.services, "loop-shaping W1 w0 2 -> 3")
-            g1, gopt1, eps_max1, eps1 = _model(page, "gamma", "tags")
+            g1, gopt1, eps_max1, eps1 = _model(page, "numbers", "tags")
             assert eps1 != eps0 and eps_max1 != eps_max0
             assert eps_max1 == pytest.approx(1 / gopt1, rel=1e-9) and eps1 >= (1 - 1e-6) / g1
             s1 = _model(page, "src_sigma_S", "data.y")

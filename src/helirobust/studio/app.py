@@ -59,7 +59,7 @@ _TEMPLATE = """{% from macros import embed %}
     {{ embed(roots.progress) }}
   </div>
   <div style="display: flex; flex-direction: column; gap: 4px">
-    {{ embed(roots.status) }} {{ embed(roots.gamma) }} {{ embed(roots.warning) }}
+    {{ embed(roots.status) }} {{ embed(roots.gamma) }} {{ embed(roots.warning) }} {{ embed(roots.numbers) }}
     <div style="display: grid; grid-template-columns: repeat(3, max-content); gap: 4px">
       {{ embed(roots.sigma_S) }} {{ embed(roots.sigma_KS) }} {{ embed(roots.sigma_T) }}
       {{ embed(roots.poles) }} {{ embed(roots.steps) }} {{ embed(roots.disturbance) }}
@@ -186,6 +186,9 @@ class StudioPage:
         self.status = Div(text="evaluating ...", name="status", width=1300, height=20)
         self.gamma = Div(text="", name="gamma", width=1300, height=24)
         self.warning = Div(text="", name="warning", width=1300, height=64, styles={"overflow-y": "auto"})
+        # gamma and gamma_opt (and epsilon_max, epsilon) as numbers in its tags: a model the page does not draw,
+        # since BokehJS renders a text again on a change of any of its properties, its tags too
+        self.numbers = ColumnDataSource(name="numbers")
 
         presets = sorted(p.stem for p in PRESET_DIR.glob("*.toml"))
         self.airframe = Select(title="airframe", options=presets, name="airframe", width=160)
@@ -264,8 +267,8 @@ class StudioPage:
         # its root again, so one shared root would be laid out several times per update. The template places the
         # roots (docs/studio.md, "Speed").
         for root in (controls, self.saved, self.link, on_demand, self.progress, self.status, self.gamma, self.warning,
-                     *self.sigma_figs, self.pole_fig, self.step_fig, self.dist_fig, self.margin_table, self.job_fig,
-                     self.mu_fig):
+                     self.numbers, *self.sigma_figs, self.pole_fig, self.step_fig, self.dist_fig, self.margin_table,
+                     self.job_fig, self.mu_fig):
             self.doc.add_root(root)
         self.doc.template = _TEMPLATE
         self.doc.title = "helirobust studio"
@@ -279,10 +282,16 @@ class StudioPage:
                        y_range=Range1d(1e-3, 10.0), **_PLOT)
             src = {k: ColumnDataSource(data=dict(x=[], y=[]), name=f"src_{k}_{role}")
                    for k in ("sigma", "bound", "scaled", "tight")}
-            f.line("x", "y", source=src["sigma"], line_width=2, legend_label=f"sigma_max({role})")
-            f.line("x", "y", source=src["bound"], line_dash="dashed", color="firebrick", legend_label="1/|W|")
-            f.line("x", "y", source=src["scaled"], line_dash="dotted", color="firebrick", legend_label="gamma/|W|")
-            f.scatter("x", "y", source=src["tight"], size=10, color="darkorange", legend_label="tightest")
+            # Each legend entry is drawn from a glyph of its own with data that never change: BokehJS builds a
+            # legend's entries again (their elements and a canvas each) whenever the data of a renderer they
+            # name change, on every update.
+            for k, label, style in (("sigma", f"sigma_max({role})", dict(line_width=2)),
+                                    ("bound", "1/|W|", dict(line_dash="dashed", color="firebrick")),
+                                    ("scaled", "gamma/|W|", dict(line_dash="dotted", color="firebrick"))):
+                f.line("x", "y", source=src[k], **style)
+                f.line([], [], legend_label=label, **style)
+            f.scatter("x", "y", source=src["tight"], size=10, color="darkorange")
+            f.scatter([], [], size=10, color="darkorange", legend_label="tightest")
             f.legend.location = "bottom_left"
             f.legend.label_text_font_size = "8pt"
             self.sigma_src[role] = src
@@ -291,7 +300,11 @@ class StudioPage:
         self.pole_fig = figure(title="closed-loop poles", name="poles", x_axis_label="Re (1/s)",
                                y_axis_label="Im (rad/s)", x_range=Range1d(-1.0, 0.1), y_range=Range1d(-1.0, 1.0),
                                **_PLOT)
-        self.pole_fig.scatter("x", "y", source=self.pole_src, marker="x", size=9, color="color", legend_field="kind")
+        self.pole_fig.scatter("x", "y", source=self.pole_src, marker="x", size=9, color="color")
+        # the legend's own glyphs, one row per kind of pole shown (changed only when that set changes)
+        self.pole_legend = ColumnDataSource(data=dict(x=[], y=[], kind=[], color=[]))
+        self.pole_fig.scatter("x", "y", source=self.pole_legend, marker="x", size=9, color="color",
+                              legend_field="kind")
         self.pole_fig.legend.location = "top_left"
         self.pole_fig.legend.label_text_font_size = "8pt"
         self.step_src = ColumnDataSource(data=dict(xs=[], ys=[], label=[], color=[], dash=[]))
@@ -300,8 +313,13 @@ class StudioPage:
         self.dist_src = ColumnDataSource(data=dict(xs=[], ys=[], label=[], color=[], dash=[]))
         self.dist_fig = figure(title="unit input disturbance (linear)", name="disturbance", x_axis_label="s",
                                x_range=Range1d(0.0, RESPONSE_DURATION_S), y_range=Range1d(-1.0, 1.0), **_PLOT)
-        for f, src in ((self.step_fig, self.step_src), (self.dist_fig, self.dist_src)):
-            f.multi_line("xs", "ys", source=src, color="color", line_dash="dash", legend_field="label", line_width=2)
+        self.step_legend = ColumnDataSource(data=dict(xs=[], ys=[], label=[], color=[], dash=[]))
+        self.dist_legend = ColumnDataSource(data=dict(xs=[], ys=[], label=[], color=[], dash=[]))
+        for f, src, legend in ((self.step_fig, self.step_src, self.step_legend),
+                               (self.dist_fig, self.dist_src, self.dist_legend)):
+            f.multi_line("xs", "ys", source=src, color="color", line_dash="dash", line_width=2)
+            f.multi_line("xs", "ys", source=legend, color="color", line_dash="dash", legend_field="label",
+                         line_width=2)
             f.legend.label_text_font_size = "8pt"
         self.margin_src = ColumnDataSource(data=dict(channel=[], disk_alpha=[], disk_gm=[], disk_pm=[], gm=[], pm=[],
                                                      wc=[]))
@@ -669,9 +687,6 @@ class StudioPage:
                               f", epsilon_max = <b class='hr-epsilon-max'>{ev.epsilon[0]:.4g}</b>, epsilon = "
                               f"<b class='hr-epsilon'>{ev.epsilon[1]:.4g}</b>") + "</span> "
                            f"({ev.config.scheme}, controller order {ev.controller.nstates})")
-        # the numbers themselves, for scripts and tests: gamma, gamma_opt (and epsilon_max, epsilon)
-        self.gamma.tags = [float(ev.gamma), float(ev.gamma_opt)] + ([] if ev.epsilon is None else
-                                                                   [float(e) for e in ev.epsilon])
         self.status.text = (f"design <b>{html.escape(ev.config.name)}</b>: recomputed in {1000 * t['total']:.0f} ms "
                             f"(synthesis {1000 * t['synthesis']:.0f} ms"
                             + (f", plant model {1000 * t['model']:.0f} ms" if t["model"] else "") + ")")
@@ -707,14 +722,20 @@ class StudioPage:
         kinds = np.where(pm.cancelled, "cancelled plant mode", "closed-loop pole")
         cl = pm.closed_loop
         set_data(self.pole_src, dict(x=cl.real, y=cl.imag, kind=list(kinds),
-                                      color=["firebrick" if c else "navy" for c in pm.cancelled]))
+                                     color=["firebrick" if c else "navy" for c in pm.cancelled]))
+        shown = [(k, c) for k, c in (("closed-loop pole", "navy"), ("cancelled plant mode", "firebrick"))
+                 if k in kinds]
+        set_data(self.pole_legend, dict(x=[math.nan] * len(shown), y=[math.nan] * len(shown),
+                                        kind=[k for k, _ in shown], color=[c for _, c in shown]))
         fit_range(self.pole_fig.x_range, [cl.real, [0.0]])
         fit_range(self.pole_fig.y_range, [cl.imag, -cl.imag])
-        for src, fig, runs, prefix in ((self.step_src, self.step_fig, ev.responses.steps, "step"),
-                                       (self.dist_src, self.dist_fig, ev.responses.disturbances, "du")):
+        for src, legend, fig, runs, prefix in (
+                (self.step_src, self.step_legend, self.step_fig, ev.responses.steps, "step"),
+                (self.dist_src, self.dist_legend, self.dist_fig, ev.responses.disturbances, "du")):
             lines = line_data(ev.responses.t, runs, prefix)
             set_data(src, lines)
             fit_range(fig.y_range, lines["ys"])
+            set_data(legend, {**lines, "xs": [[] for _ in lines["xs"]], "ys": [[] for _ in lines["ys"]]})
         m = ev.margins
         set_data(self.margin_src, dict(channel=[x.channel for x in m], disk_alpha=[x.disk_alpha for x in m],
                                         disk_gm=[x.disk_gain_margin_db for x in m],
@@ -727,7 +748,9 @@ class StudioPage:
                 self._sync_tracking_options()
             finally:
                 self._syncing = False
-        self.status.tags = [self._wanted]  # last: the page has the whole update once this arrives
+        # last: the page has the whole update once this arrives; the numbers themselves, for scripts and tests
+        self.numbers.tags = [float(ev.gamma), float(ev.gamma_opt)] + ([] if ev.epsilon is None else
+                                                                     [float(e) for e in ev.epsilon])
 
     def _update_link(self) -> None:
         q = self.session.link_query()

@@ -17,11 +17,16 @@ __all__ = ["set_data", "fit_range", "line_data"]
 
 
 def _same(a, b) -> bool:
-    """Whether two columns of a data source hold the same values (arrays, or lists of arrays for multi_line)."""
+    """Whether two columns of a data source hold the same values (arrays, or lists of arrays for multi_line);
+    NaN, the value of a point not drawn, equals NaN."""
     if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
-        return np.shape(a) == np.shape(b) and bool(np.array_equal(a, b))
+        a, b = np.asarray(a), np.asarray(b)
+        nan_ok = a.dtype.kind in "fc" and b.dtype.kind in "fc"
+        return a.shape == b.shape and bool(np.array_equal(a, b, equal_nan=nan_ok))
     if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
         return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
     return a == b
 
 

@@ -16,8 +16,8 @@ Clock marks (epoch ms; browser and server are on the same machine, so one clock)
 * ``started``, ``ended``: the recompute on the worker thread (:func:`helirobust.studio.compute.evaluate`);
 * ``finished``: the result back on the server's event loop;
 * ``pushed``: the page's models updated and their changes serialized into the patch message;
-* ``applied``: the update's last change in the page's document (the status line's tags: the page has every
-  plot's new data);
+* ``applied``: the update's last change in the page's document (the tags of the model ``numbers``, gamma
+  and gamma_opt: the page has every plot's new data);
 * ``painted``: two animation frames later, when every plot changed by the patch has been drawn again.
 
 The parts printed are edit -> request ("edit in"), request -> submitted ("read"), submitted -> started
@@ -43,9 +43,9 @@ from ..fileio import write_json
 
 __all__ = ["ROUND_TRIP_HOOK", "EDIT_HOOK", "PARTS", "find_chromium", "split", "summarize", "measure", "main"]
 
-#: Browser-side marks: ``applied`` when the status line's tags change (the last change of an update, so the page
+#: Browser-side marks: ``applied`` when the tags of ``numbers`` change (the last change of an update, so the page
 #: has all of it), ``painted`` two animation frames later. ``window._hrMark()`` sets ``edit``.
-ROUND_TRIP_HOOK = """() => { window._hrRoundTrip = {}; const s = Bokeh.documents[0].get_model_by_name('status');
+ROUND_TRIP_HOOK = """() => { window._hrRoundTrip = {}; const s = Bokeh.documents[0].get_model_by_name('numbers');
   const now = () => performance.timeOrigin + performance.now();
   window._hrMark = () => { window._hrRoundTrip = {edit: now()}; };
   s.connect(s.properties.tags.change, () => { const r = window._hrRoundTrip; r.applied = now();
@@ -129,7 +129,7 @@ def measure(changes: int = 12, control: str = "slider", trace: Path | None = Non
                 page = browser.new_page(viewport={"width": 1700, "height": 1250})
                 page.goto(server.url)
                 page.wait_for_function("() => { const d = Bokeh.documents[0]; const m = d && "
-                                       "d.get_model_by_name('gamma'); return m && m.tags.length > 0; }",
+                                       "d.get_model_by_name('numbers'); return m && m.tags.length > 0; }",
                                        timeout=120_000)
                 page.wait_for_timeout(1000)
                 page.evaluate(ROUND_TRIP_HOOK)
@@ -139,7 +139,7 @@ def measure(changes: int = 12, control: str = "slider", trace: Path | None = Non
                     browser.start_tracing(page=page, path=str(trace), screenshots=False)
                 for value in _values(changes):
                     n_before = len(services.trace)
-                    g0 = page.evaluate("() => Bokeh.documents[0].get_model_by_name('gamma').tags[0]")
+                    g0 = page.evaluate("() => Bokeh.documents[0].get_model_by_name('numbers').tags[0]")
                     if control == "slider":
                         page.evaluate(_SLIDE, ["slider_S_w0", math.log10(value)])
                     else:
@@ -147,7 +147,7 @@ def measure(changes: int = 12, control: str = "slider", trace: Path | None = Non
                         box.press("Enter")
                     page.wait_for_function(
                         f"() => window._hrRoundTrip.painted !== undefined && Bokeh.documents[0]"
-                        f".get_model_by_name('gamma').tags[0] !== {g0!r}", timeout=60_000, polling=50)
+                        f".get_model_by_name('numbers').tags[0] !== {g0!r}", timeout=60_000, polling=50)
                     browser_marks = page.evaluate("() => window._hrRoundTrip")
                     for _ in range(100):  # the server records its marks just after the patch is sent
                         if len(services.trace) > n_before:
