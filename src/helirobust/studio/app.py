@@ -289,9 +289,9 @@ class StudioPage:
                                     ("bound", "1/|W|", dict(line_dash="dashed", color="firebrick")),
                                     ("scaled", "gamma/|W|", dict(line_dash="dotted", color="firebrick"))):
                 f.line("x", "y", source=src[k], **style)
-                f.line([], [], legend_label=label, **style)
+                f.line([math.nan], [math.nan], legend_label=label, **style)  # one point, not drawn
             f.scatter("x", "y", source=src["tight"], size=10, color="darkorange")
-            f.scatter([], [], size=10, color="darkorange", legend_label="tightest")
+            f.scatter([math.nan], [math.nan], size=10, color="darkorange", legend_label="tightest")
             f.legend.location = "bottom_left"
             f.legend.label_text_font_size = "8pt"
             self.sigma_src[role] = src
