@@ -170,7 +170,8 @@ def test_designs_lists_every_preset_with_its_role(capsys):
         assert d["role"] == "flight" and d["scheme"].startswith("scheduled ")
     assert main(["designs"]) == 0
     out = capsys.readouterr().out
-    assert "hover-velocity [flight, signal-based]" in out
+    assert "hover-velocity [flight, loop-shaping]" in out
+    assert "forward-velocity [flight, signal-based]" in out
     assert "scheduled [flight, scheduled signal-based]" in out
 
 

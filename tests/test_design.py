@@ -679,7 +679,7 @@ def test_output_uncertainty_weight_of_a_signal_based_design():
     ``to_dict``, reaches the generalized plant as the ``o_<s>`` inputs and ``t_<s>`` outputs, and is refused by
     name in a mixed-sensitivity design and for a channel that is not sensed."""
     from helirobust.heli.design.run import build_model, build_weights, synthesize
-    base = load_design_config("hover-velocity")
+    base = load_design_config("forward-velocity")
     data = copy.deepcopy(base.raw)
     data["weights"]["output"] = {"form": "makeweight", "dc": 1e-4, "freq": 2.0, "mag": 0.5, "hf": 1.0,
                                  "channels": {"theta": {"form": "constant", "gain": 0.3}}}

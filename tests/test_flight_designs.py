@@ -135,9 +135,9 @@ def test_velocity_and_heading_steps_end_within_ten_percent(hover_velocity, fract
     assert max(errors.values()) <= 0.10, errors
 
 
-@pytest.mark.xfail(strict=True, reason="known gap: the first height step ends 16 % off: 2 s after the 0.4 rad "
-                                       "heading step, which the nonlinear helicopter couples into its height "
-                                       "(5 % without noise), plus the wander of the 0.1 m height noise")
+@pytest.mark.xfail(strict=True, reason="known gap: the first height step ends 11 % off: 2 s after the 0.4 rad "
+                                       "heading step, which the nonlinear helicopter couples into its height, "
+                                       "plus the wander of the 0.1 m height noise")
 def test_height_steps_end_within_ten_percent(hover_velocity):
     status, errors = _step_end_errors(hover_velocity, 1.0, ("z",))
     assert status == "COMPLETED"
@@ -279,9 +279,9 @@ def test_loop_at_a_time_margins_at_the_plant_input(flight_designs, name, held, f
         assert lm.classical.phase_margin_deg >= 45.0, lm.channel
 
 
-_OUTPUT_GAP = pytest.mark.xfail(strict=True, reason="known gap: alpha is about 0.36 at the plant output (0.6 at "
-                                                   "the input): independent errors of the INS velocity, the AHRS "
-                                                   "attitude and the IMU rate of one axis")
+_OUTPUT_GAP = pytest.mark.xfail(strict=True, reason="known gap: alpha is 0.396-0.399 at the plant output (0.62-0.73 "
+                                                   "at the input): independent errors of the INS velocity, the "
+                                                   "AHRS attitude and the IMU rate of one axis")
 
 
 @pytest.mark.slow

@@ -98,10 +98,10 @@ def test_assumption_errors_are_the_design_commands():
 
 
 def test_signal_based_designs_are_drawn_against_their_error_and_control_weights():
-    # hover-velocity is signal-based (robust/signal_based.py): the r -> e block of its generalized plant is
+    # forward-velocity is signal-based (robust/signal_based.py): the r -> e block of its generalized plant is
     # We S (no reference weight), so ||We S||_inf <= gamma and sigma_max(S) <= gamma / sigma_min(We) at every
     # frequency; the same for Wu K S on the controls. T carries no weight there.
-    config = load_design_config("hover-velocity")
+    config = load_design_config("forward-velocity")
     ev = evaluate(config)
     assert ev.config.scheme == "signal-based"
     assert ev.gamma == run_design(config).gamma  # the design command's synthesis

@@ -158,7 +158,7 @@ def test_signal_based_scheme_round_trips_through_a_saved_toml(tmp_path):
     from helirobust.studio.export import save_toml
 
     assert "signal-based" in [s.name for s in schemes()]
-    flight = Session.open("hover-velocity")
+    flight = Session.open("forward-velocity")
     assert flight.scheme == "signal-based"
     flight.edit({"weights.S.w0": 1.2})
     path = save_toml(flight.config(), tmp_path / "hv.toml")
@@ -185,7 +185,7 @@ def test_signal_based_weights_are_edited_like_the_others_and_travel_in_the_link(
     with pytest.raises(ConfigError, match="signal-based"):
         hover.set_performance(["p"])
     hover.set_scheme("signal-based")
-    # the scheme starts with a disturbance on each control (the hover-velocity preset's 0.02)
+    # the scheme starts with a disturbance on each control (the forward-velocity preset's default 0.02)
     assert hover.design["weights"]["disturbance"] == {"form": "constant", "gain": 0.02}
     models = ModelCache()
     g0 = evaluate(hover.config(), models).gamma
@@ -208,7 +208,7 @@ def test_signal_based_weights_are_edited_like_the_others_and_travel_in_the_link(
     assert "performance" not in hover.design["weights"] and "performance" not in hover.design["tracking"]
     # and a mixed-sensitivity link opened on a signal-based preset drops what only that scheme has
     mixed = Session.open("hover")
-    again = apply_query(Session.open("hover-velocity").design, parse_qs(mixed.link_query()))
+    again = apply_query(Session.open("forward-velocity").design, parse_qs(mixed.link_query()))
     assert "scheme" not in again["synthesis"] and "performance" not in again["tracking"]
 
 

@@ -93,7 +93,7 @@ _DEFAULT_WEIGHTS: dict[str, dict[str, dict[str, Any]]] = {
           "zpk": {"zeros": [-10.0], "poles": [-200.0], "gain": 10.0},
           "control": {"dc_bound": 2.0, "hf_bound": 0.1, "w0": 20.0}},
     # signal-based: a 0.02 rad disturbance on every control, unit weight on each weighted output (the
-    # hover-velocity preset's values)
+    # forward-velocity preset's defaults)
     "disturbance": {"constant": {"gain": 0.02}},
     "performance": {"constant": {"gain": 1.0}},
     "output": {"constant": {"gain": 0.1}},
