@@ -269,7 +269,8 @@ def section_flight_designs(ctx: RunContext) -> Section:
         "The paper's S/KS designs cancel their plant's poles and feed nothing back against a disturbance at the "
         "plant input. The flight designs (docs/designs.md, \"Flight designs\") measure what a small helicopter "
         "carries (IMU rates, AHRS attitude, INS velocities, height; no flapping angles) and are synthesized as "
-        "signal-based H-infinity problems with input disturbances. Each is set against the paper's design for "
+        "signal-based H-infinity problems with input disturbances or, hover-velocity, by H-infinity loop-shaping "
+        "(Glover-McFarlane). Each is set against the paper's design for "
         "the same flight condition with `helirobust criteria` (helirobust.heli.flight.criteria). This stage took "
         f"{secs['synthesis']:.1f} s of synthesis, {secs['criteria']:.1f} s of criteria and "
         f"{secs['figures']:.1f} s of figures.")
