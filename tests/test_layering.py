@@ -33,6 +33,7 @@ RANKS = {
     "helirobust.heli.signals": 0,
     "helirobust.robust.freqresp": 1,
     "helirobust.robust.norms": 1,
+    "helirobust.robust.w_plane": 2,
     "helirobust.heli.airframe": 1,
     "helirobust.heli.model": 2,
     "helirobust.heli.trim": 3,

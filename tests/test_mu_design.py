@@ -168,6 +168,12 @@ def test_sampled_loop_radius_of_a_first_order_loop():
     for k, T in ((50.0, 0.01), (250.0, 0.01), (250.0, 0.002)):
         K = named_ss(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), [[k]], 0.0, inputs=["e_y"], outputs=["u"])
         assert sampled_loop_radius(G, K, 1.0 / T) == pytest.approx(abs(1 - k * T), rel=1e-9)
+        # a discrete controller is run as it is: the same static gain, sampled
+        Kd = named_ss(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), [[k]], T, inputs=["e_y"], outputs=["u"])
+        assert sampled_loop_radius(G, Kd, 1.0 / T) == pytest.approx(abs(1 - k * T), rel=1e-9)
+    with pytest.raises(InputError) as exc:
+        sampled_loop_radius(G, Kd, 100.0)  # Kd runs at 500 Hz
+    assert exc.value.field == "K"
 
 
 # ------------------------------------------------------------------------------------------------------------
@@ -184,7 +190,10 @@ def test_settings_defaults_and_errors():
                          ({"parameters": {"mass.m": -0.1}}, "synthesis.musyn.parameters.mass.m"),
                          ({"omega_min": 10.0, "omega_max": 1.0}, "synthesis.musyn.omega_max"),
                          ({"performance_level": "loose"}, "synthesis.musyn.performance_level"),
-                         ({"delay_s": 0.5}, "synthesis.musyn.delay_s"), ({"r_inf": 1.0}, "synthesis.musyn.r_inf")):
+                         ({"delay_s": 0.5}, "synthesis.musyn.delay_s"), ({"r_inf": 1.0}, "synthesis.musyn.r_inf"),
+                         ({"sample_time_s": 0.5}, "synthesis.musyn.sample_time_s"),
+                         # the grid must end below the Nyquist frequency pi/0.01 = 314 rad/s
+                         ({"sample_time_s": 0.01, "omega_max": 400.0}, "synthesis.musyn.omega_max")):
         with pytest.raises(ConfigError) as exc:
             parse_musyn_settings(table)
         assert exc.value.field == field
@@ -202,6 +211,10 @@ def test_design_file_method_musyn():
     cfg = load_design_config("hover-musyn")
     assert cfg.synthesis.method == "musyn" and cfg.synthesis.sample_time_s is None
     assert cfg.synthesis.musyn.parameters["main_rotor.K_beta"] == 0.2
+    # the D-K iteration on the plant sampled at the flights' 100 Hz; the verification grid ends below 314 rad/s
+    assert cfg.synthesis.musyn.sample_time_s == 0.01
+    assert cfg.synthesis.musyn.check_omega.max() < np.pi / 0.01
+    assert cfg.to_dict()["synthesis"]["musyn"]["sample_time_s"] == 0.01
     assert cfg.to_dict()["synthesis"]["musyn"]["order"] == cfg.synthesis.musyn.order
     bad = _musyn_config()
     bad["synthesis"]["sample_time_s"] = 0.01
@@ -253,6 +266,21 @@ def test_mixed_mu_check_is_below_the_complex_relaxation(plant, hover_result):
     assert chk.nominal_performance == pytest.approx(hover_result.synthesis.checks.achieved_norm, rel=1e-4)
 
 
+def test_sampled_check_approaches_the_continuous_one(plant, hover_result):
+    """The check of the loop sampled at 1 kHz (uncertain interconnection and controller by ZOH, mu on the unit
+    circle) against the continuous check (an independent construction: no sampling, no w-plane), on a grid
+    more than two decades below the 3,142 rad/s Nyquist frequency: within 1 %."""
+    spec = hover_result.generalized_plant.spec
+    w = np.logspace(-1, 1, 4)
+    K = hover_result.controller
+    cont = robust_performance_check(plant.system, spec, K, 1.0, w, rng=np.random.default_rng(0))
+    samp = robust_performance_check(plant.system, spec, control.sample_system(K, 1e-3, "zoh"), 1.0, w,
+                                    rng=np.random.default_rng(0))
+    np.testing.assert_allclose(samp.rp.omega, cont.rp.omega, rtol=1e-9)
+    np.testing.assert_allclose(samp.rp.upper, cont.rp.upper, rtol=1e-2)
+    assert samp.nominal_performance == pytest.approx(cont.nominal_performance, rel=1e-2)
+
+
 @pytest.mark.slow
 def test_run_mu_design_hover_lowers_the_verified_mu(tmp_path):
     from helirobust.heli.design import write_design
@@ -285,6 +313,11 @@ def test_run_mu_design_hover_lowers_the_verified_mu(tmp_path):
     # the slowest servo of the covered range (the preset: 36 rad/s +-10 %, G15 and the second X-Cell build)
     assert all(f.servo_wn_rad_s == pytest.approx(36.0 * (1 - cfg.synthesis.musyn.servo_range)) for f in fl)
     assert all(np.isfinite(v) for f in fl for v in f.tracking_rms.values())
+    # the preset's D-K iteration runs on the plant sampled at 100 Hz: the mu controller is discrete, its sampled
+    # loop stable, and it flies the worst cases to the end
+    assert res.controller.dt == 0.01 and m["verification"]["loop"].startswith("sampled at 100 Hz")
+    assert m["sampled_loop"]["mu"] < 1.0
+    assert all(f.status == "completed" for f in fl if f.label.startswith("mu"))
 
 
 # ------------------------------------------------------------------------------------------------------------

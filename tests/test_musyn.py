@@ -25,6 +25,7 @@ against a tolerance of ``1e-12 ||A||``) cannot tell the weight's pole from an in
 
 from __future__ import annotations
 
+import control
 import numpy as np
 import pytest
 
@@ -338,3 +339,51 @@ def test_musyn_needs_performance_channels():
     with pytest.raises(InputError) as exc:
         musyn(distillation_plant(), big)
     assert exc.value.field == "P"
+
+
+# ------------------------------------------------------------------------------------------------------------
+# A sampled plant: the D-K iteration in the w-plane
+# ------------------------------------------------------------------------------------------------------------
+
+DT = 0.05  # s: Nyquist frequency 62.8 rad/s, a decade above the column's RP peak (1-10 rad/s)
+OMEGA_D = np.logspace(-3, np.log10(60.0), 51)
+
+
+@pytest.fixture(scope="module")
+def dk_sampled():
+    return musyn(distillation_plant().sample(DT, "zoh"), STRUCT, omega=OMEGA_D, order=4, max_iter=2,
+                 gamma_rel=1.002, hinf_rtol=1e-4)
+
+
+def test_sampled_dk_iteration_designs_the_sampled_loop(dk_sampled):
+    r = dk_sampled
+    Pd = distillation_plant().sample(DT, "zoh")
+    assert r.sample_time_s == DT and r.controller.dt == DT
+    N = Pd.close(r.controller)
+    assert np.max(np.abs(np.linalg.eigvals(N.A))) < 1.0  # the sampled loop is stable
+    # independent: mu of the sampled closed loop evaluated on the unit circle (no w-plane), exact structure
+    rp = mu_bounds(freqresp(N, OMEGA_D), STRUCT.concat(BlockStructure((Block.full("P", 2, 2),))), method="auto")
+    assert rp.peak_upper == pytest.approx(r.peak_upper, rel=1e-4)
+    np.testing.assert_allclose(r.omega, OMEGA_D, rtol=1e-12)
+    assert r.dstep.peak_frequency_rad_s == pytest.approx(OMEGA_D[int(np.argmax(rp.upper))], rel=1e-9)
+    assert r.iterations[1].peak_upper < r.iterations[0].peak_upper
+    assert r.summary()["sample_time_s"] == DT
+
+
+def test_sampled_start_approaches_the_book_value():
+    """Sampled fast (Nyquist 628 rad/s), the H-infinity start's mu is the continuous one within 1 % (book,
+    Table 8.2: 1.1818 at gamma 1.1823); at the fixture's 20 Hz the hold's lag already costs more."""
+    dt = 0.005
+    r = musyn(distillation_plant().sample(dt, "zoh"), STRUCT, omega=np.logspace(-3, np.log10(600.0), 61),
+              max_iter=1, gamma_rel=1.002, hinf_rtol=1e-4)
+    assert r.peak_upper == pytest.approx(1.1818, rel=1e-2)
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    ({"omega": [1.0, 70.0]}, "omega"),  # above the Nyquist frequency 62.8 rad/s
+    ({"initial": control.ss([], [], [], np.zeros((2, 2)))}, "initial"),  # a continuous start
+])
+def test_sampled_musyn_rejects_bad_arguments(kwargs, field):
+    with pytest.raises(InputError) as exc:
+        musyn(distillation_plant().sample(DT, "zoh"), STRUCT, **kwargs)
+    assert exc.value.field == field

@@ -126,16 +126,22 @@ def _print_musyn(m: dict) -> None:
               f"{fmt(it['peak_frequency_rad_s'], '.3g')} rad/s, controller order {it['controller_order']}, "
               f"D-scale fit ratio {fmt(it['fit_ratio'])}, {it['time_s']:.1f} s")
     v = m["verification"]
-    print(f"  verified (mixed mu, exact structure): robust performance mu H-infinity {fmt(v['hinf']['peak_upper'])}, "
-          f"mu design {fmt(v['mu']['peak_upper'])}; nominal performance {fmt(v['hinf']['nominal_performance'])} "
-          f"and {fmt(v['mu']['nominal_performance'])}")
+    loop = v.get("loop", "continuous")
+    print(f"  verified (mixed mu, exact structure, {loop} loop): robust performance mu H-infinity "
+          f"{fmt(v['hinf']['peak_upper'])}, mu design {fmt(v['mu']['peak_upper'])}; nominal performance "
+          f"{fmt(v['hinf']['nominal_performance'])} and {fmt(v['mu']['nominal_performance'])}")
+    if v.get("hinf_continuous") is not None:
+        print(f"  H-infinity design on its continuous loop: robust performance mu "
+              f"{fmt(v['hinf_continuous']['peak_upper'])}, nominal performance "
+              f"{fmt(v['hinf_continuous']['nominal_performance'])}")
     r = m["reduction"]
     if r is not None:
         print(f"  controller order {r['full_order']} reduced to {r['order']} (verified on the full uncertainty)")
     sd = m.get("sampled_loop")
     if sd is not None:
-        print(f"  nominal loop sampled at {fmt(sd['rate_hz'])} Hz (ZOH), spectral radius (< 1: stable): H-infinity "
-              f"{fmt(sd['hinf'], '.4g')}, mu design {fmt(sd['mu'], '.4g')}")
+        how = "discrete mu controller" if dk.get("sample_time_s") else "ZOH"
+        print(f"  nominal loop sampled at {fmt(sd['rate_hz'])} Hz ({how}), spectral radius (< 1: stable): "
+              f"H-infinity {fmt(sd['hinf'], '.4g')}, mu design {fmt(sd['mu'], '.4g')}")
     for f in m["worst_case_flights"]:
         rms = ", ".join(f"{ch} {fmt(v, '.3g')} {UNITS.get(ch, '')}".rstrip() for ch, v in f["tracking_rms"].items())
         print(f"  nonlinear flight, {f['label']}: {f['status']}, tracking RMS {rms}")

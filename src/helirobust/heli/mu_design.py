@@ -23,6 +23,12 @@ references, input disturbances, sensor noise, weighted outputs) rebuilt around t
    closed loop, and its robust-performance mu is computed with the **exact mixed structure** (real repeated
    parameters, complex full blocks) by :func:`helirobust.robust.mu.mu_analysis` (D-G upper bound,
    power-iteration lower bound, ``omega = 0`` added), for the H-infinity and the mu controller alike.
+With ``sample_time_s`` in the settings the D-K iteration runs on the plant sampled for the flight computer
+(zero-order hold at that period; :func:`helirobust.robust.musyn.musyn` designs a discrete plant in the w-plane),
+from the H-infinity controller sampled the way the flights sample it, and the mu controller is discrete; step 3
+then checks the sampled loops of both controllers (the uncertain interconnection sampled by the same hold,
+mu on the unit circle), and the H-infinity design's continuous loop as well.
+
 4. **Order reduction** (:func:`reduce_mu_controller`): balanced truncation (unstable part kept) to the lowest
    order whose closed loop is stable and whose exact robust-performance mu peak stays within ``reduction_tol``
    (default 5 %) of the full-order one, and below 1 when the full-order one is, each order verified on the full
@@ -50,6 +56,7 @@ from ..robust.reduction import reduce
 from ..robust.signal_based import SignalBasedSpec, uncertain_signal_based_plant
 from ..robust.structure import Block, BlockStructure
 from ..robust.uncertain import UncertainSystem
+from ..robust.w_plane import from_w_plane, to_w_plane
 from .baselines import feedback_form
 from .design import AirframePlant, DesignConfig, DesignResult, run_design
 from .design.musyn_settings import MuSynthesisSettings
@@ -122,12 +129,19 @@ def mu_generalized_plant(U: UncertainSystem, spec: MixsynSpec | SignalBasedSpec,
     return GeneralizedPlant(sysn, rn + w, list(spec.controls), cn + z, list(spec.measured))
 
 
+def _sampled_like(Pu: UncertainSystem, K: control.StateSpace) -> UncertainSystem:
+    """``Pu`` as it is for a continuous ``K``; sampled by a zero-order hold at a discrete ``K``'s sample time
+    (every input held, the Delta channels too)."""
+    return dataclasses.replace(Pu, M=control.sample_system(Pu.M, K.dt, "zoh")) if K.dt else Pu
+
+
 def _weighted_loop(U: UncertainSystem, spec, K: control.StateSpace) -> tuple[UncertainSystem, bool]:
     """The uncertain closed loop ``w -> z`` of ``K`` (Delta channels kept) and whether it is nominally stable."""
     if isinstance(spec, MixsynSpec):
-        loop = uncertain_loop(uncertain_generalized_plant(U, spec), K, spec)
+        loop = uncertain_loop(_sampled_like(uncertain_generalized_plant(U, spec), K), K, spec)
         return loop.weighted(), loop.nominally_stable
     Pu, w, z = _interconnection(U, spec)
+    Pu = _sampled_like(Pu, K)
     if list(K.input_labels) != list(spec.measured) or list(K.output_labels) != list(spec.controls):
         raise InputError("controller", f"must map the design's measurements {list(spec.measured)} to its controls "
                                        f"{list(spec.controls)}, got {list(K.input_labels)} -> "
@@ -176,7 +190,9 @@ def robust_performance_check(U: UncertainSystem, spec: MixsynSpec | SignalBasedS
     lower LFT of :func:`helirobust.robust.signal_based.uncertain_signal_based_plant` for a signal-based one), not
     from the D-K iteration's matrices, and analysed with the exact
     structure: real repeated parameter blocks, the full unmodelled-dynamics block and a full performance block
-    (:func:`helirobust.robust.mu.mu_analysis`, ``method="dg"``).
+    (:func:`helirobust.robust.mu.mu_analysis`, ``method="dg"``). A discrete ``K`` is checked on the sampled
+    loop: the uncertain interconnection sampled by a zero-order hold at ``K``'s sample time (every input held,
+    the Delta channels too), mu on the unit circle at ``omega`` (below the Nyquist frequency).
     """
     t0 = time.perf_counter()
     weighted, stable = _weighted_loop(U, spec, K)
@@ -186,7 +202,7 @@ def robust_performance_check(U: UncertainSystem, spec: MixsynSpec | SignalBasedS
     st = weighted.structure
     nz, nw = weighted.noutputs, weighted.ninputs
     A, B, C, D = _scale_outputs(Mw, st.cols, nz, 1.0 / level)
-    Ms = control.ss(A, B, C, D)
+    Ms = control.ss(A, B, C, D, Mw.dt)
     rp_st = st.concat(BlockStructure((Block.full("performance", nw, nz),)))
     rp = mu_analysis(Ms, rp_st, np.asarray(omega, dtype=float), method="dg", refine=False, rng=rng,
                      n_random_starts=1)
@@ -202,7 +218,8 @@ def sampled_loop_radius(G: control.StateSpace, K: control.StateSpace, rate_hz: f
     behind a zero-order hold and the controller discretized by ZOH at ``rate_hz`` (Franklin, Powell & Workman,
     *Digital Control of Dynamic Systems*, 3rd ed., Sec. 6.2); below 1 the sampled loop is stable. A continuous
     design that relies on dynamics beyond the Nyquist rate (controller poles far above it become one-sample
-    delays) has a stable continuous loop and a radius above 1."""
+    delays) has a stable continuous loop and a radius above 1. A discrete ``K`` (sample time ``1/rate_hz``) is
+    run as it is."""
     from scipy.linalg import expm
 
     Ky = feedback_form(K)
@@ -218,7 +235,12 @@ def sampled_loop_radius(G: control.StateSpace, K: control.StateSpace, rate_hz: f
     Ag, Bg, Cg, Dg = zoh(Gy)
     if np.any(Dg):
         raise InputError("G", "the sampled loop needs a strictly proper plant")
-    Ak, Bk, Ck, Dk = zoh(Ky)
+    if Ky.dt:
+        if not math.isclose(float(Ky.dt), dt, rel_tol=1e-9):
+            raise InputError("K", f"the discrete controller's sample time {Ky.dt:g} s is not 1/rate_hz = {dt:g} s")
+        Ak, Bk, Ck, Dk = (np.asarray(m, dtype=float) for m in (Ky.A, Ky.B, Ky.C, Ky.D))
+    else:
+        Ak, Bk, Ck, Dk = zoh(Ky)
     A = np.block([[Ag + Bg @ Dk @ Cg, Bg @ Ck], [Bk @ Cg, Ak]])
     return float(np.max(np.abs(np.linalg.eigvals(A))))
 
@@ -261,7 +283,10 @@ def reduce_mu_controller(U: UncertainSystem, spec: MixsynSpec | SignalBasedSpec,
         if r >= n:
             continue
         try:
-            Kr = reduce(K, r, "balanced").system
+            # a discrete K: balanced truncation of its w-plane equivalent (the bilinear map keeps the Hankel
+            # singular values), mapped back
+            Kr = (from_w_plane(reduce(to_w_plane(K), r, "balanced").system, K.dt) if K.dt
+                  else reduce(K, r, "balanced").system)
             chk = robust_performance_check(U, spec, Kr, level, omega, rng=rng)
         except (NumericalError, InputError) as exc:
             rows.append({"order": r, "stable": False, "rp_peak_upper": None, "meets": False, "note": str(exc)})
@@ -292,14 +317,19 @@ class MuDesign:
     level : float
         Performance level (the H-infinity design's gamma).
     hinf_check, mu_check : RobustPerformanceCheck
-        Exact robust-performance mu of the H-infinity and of the full-order mu controller.
+        Exact robust-performance mu of the H-infinity and of the full-order mu controller; for a sampled design
+        (``settings.sample_time_s``) of their sampled loops, the H-infinity controller sampled by a zero-order
+        hold as the flights run it.
     reduced : ReducedController or None
     margins : dict or None
         ``{"hinf": ..., "mu": ...}``: the smallest disk and classical margins of each controller on the nominal
-        plant (:func:`helirobust.heli.robustness.loop_margins`), when the plant was given.
+        plant (:func:`helirobust.heli.robustness.loop_margins`), when the plant was given; for a sampled design
+        those of the sampled loops (computed on their w-plane equivalents, so the frequencies are warped).
     sampled : dict or None
         ``{"rate_hz": ..., "hinf": ..., "mu": ...}``: :func:`sampled_loop_radius` of each controller, when the
         plant was given.
+    hinf_continuous_check : RobustPerformanceCheck or None
+        For a sampled design: the H-infinity controller's continuous loop (the check of a continuous design).
     worst_case_flights : tuple
         Nonlinear flights at the worst cases (:func:`helirobust.heli.worst_case_flight.design_worst_case_flights`),
         empty until flown.
@@ -322,6 +352,7 @@ class MuDesign:
     margins: dict | None = None
     worst_case_flights: tuple = ()
     sampled: dict | None = None
+    hinf_continuous_check: RobustPerformanceCheck | None = None
 
     def summary(self) -> dict:
         """JSON-ready record (``design.json["musyn"]``)."""
@@ -330,7 +361,11 @@ class MuDesign:
             "settings": self.settings.to_dict(), "uncertainty": self.plant.describe(),
             "dk_iteration": self.musyn.summary(),
             "verification": {"hinf": self.hinf_check.summary(), "mu": self.mu_check.summary(),
-                             "improved": bool(self.mu_check.peak_upper < self.hinf_check.peak_upper)},
+                             "improved": bool(self.mu_check.peak_upper < self.hinf_check.peak_upper),
+                             "loop": ("continuous" if self.settings.sample_time_s is None else
+                                      f"sampled at {1.0 / self.settings.sample_time_s:g} Hz (zero-order hold)"),
+                             "hinf_continuous": (None if self.hinf_continuous_check is None
+                                                 else self.hinf_continuous_check.summary())},
             "reduction": None if self.reduced is None else self.reduced.summary(),
             "margins": self.margins,
             "sampled_loop": self.sampled,
@@ -366,24 +401,39 @@ def mu_synthesis_design(plant, spec: MixsynSpec | SignalBasedSpec, K_hinf: contr
     t0 = time.perf_counter()
     U = plant.system
     P = mu_generalized_plant(U, spec, level)
+    dt = settings.sample_time_s
+    K_start = K_hinf
+    if dt is not None:  # the sampled design: plant and H-infinity start sampled as the flights run them
+        P = P.sample(dt, "zoh")
+        K_start = control.sample_system(K_hinf, dt, "zoh")
     res = musyn(P, U.structure, omega=settings.omega, order=settings.order, max_order=settings.max_order,
-                max_iter=settings.max_iter, tol=settings.tol, gamma_rel=settings.gamma_rel, initial=K_hinf,
+                max_iter=settings.max_iter, tol=settings.tol, gamma_rel=settings.gamma_rel, initial=K_start,
                 time_limit_s=settings.time_limit_s)
     K = res.controller
     w = settings.check_omega
-    hinf_check = robust_performance_check(U, spec, K_hinf, level, w, rng=rng)
+    hinf_check = robust_performance_check(U, spec, K_start, level, w, rng=rng)
+    hinf_cont = None if dt is None else robust_performance_check(U, spec, K_hinf, level,
+                                                                 settings.continuous_check_omega, rng=rng)
     mu_check = robust_performance_check(U, spec, K, level, w, rng=rng)
     red = reduce_mu_controller(U, spec, K, level, mu_check, w, tol=settings.reduction_tol,
                                rng=rng) if reduce_order else None
     K_final = red.controller if red is not None else K
-    margins = None if G is None else {"hinf": margins_brief(loop_margins(G, K_hinf, rng=rng)),
-                                      "mu": margins_brief(loop_margins(G, K_final, rng=rng))}
-    sampled = None if G is None else {"rate_hz": FLIGHT_RATE_HZ, "hinf": sampled_loop_radius(G, K_hinf),
-                                      "mu": sampled_loop_radius(G, K_final)}
+    margins = None if G is None else {"hinf": _margins(G, K_start, rng), "mu": _margins(G, K_final, rng)}
+    rate = FLIGHT_RATE_HZ if dt is None else 1.0 / dt
+    sampled = None if G is None else {"rate_hz": rate, "hinf": sampled_loop_radius(G, K_hinf, rate),
+                                      "mu": sampled_loop_radius(G, K_final, rate)}
     return MuDesign(musyn=res, controller=K_final, full_controller=K, level=float(level), hinf_check=hinf_check,
                     mu_check=mu_check,
                     reduced=red, plant=plant, settings=settings, time_s=time.perf_counter() - t0, margins=margins,
-                    sampled=sampled)
+                    sampled=sampled, hinf_continuous_check=hinf_cont)
+
+
+def _margins(G: control.StateSpace, K: control.StateSpace, rng) -> dict:
+    """:func:`margins_brief` of the nominal loop; of a discrete ``K`` on the plant sampled by a zero-order hold,
+    computed on the w-plane equivalents (the margins of the sampled loop at warped frequencies)."""
+    if not K.dt:
+        return margins_brief(loop_margins(G, K, rng=rng))
+    return margins_brief(loop_margins(to_w_plane(control.sample_system(G, K.dt, "zoh")), to_w_plane(K), rng=rng))
 
 
 def design_plant(config: DesignConfig, settings: MuSynthesisSettings) -> MultiUncertainPlant:

@@ -53,6 +53,18 @@ that fits the G-scales of mixed mu as well, not done here). It is measured, not 
 the final closed loop with the exact mixed structure (:func:`helirobust.robust.mu.robust_performance`), which
 reports the real-parameter mu, and compares.
 
+Sampled-data plants
+-------------------
+A **discrete** ``P`` (sample time ``dt``: a continuous plant sampled for the flight computer, e.g. by
+:meth:`GeneralizedPlant.sample` with a zero-order hold) is designed on its bilinear (w-plane) equivalent
+``Pw(s) = Pd((2/dt + s)/(2/dt - s))`` (:mod:`helirobust.robust.w_plane`): the unit circle maps onto the imaginary
+axis with ``nu = (2/dt) tan(omega dt / 2)``, and norms, stability, mu and the LFTs are preserved, so the D-K
+iteration on ``Pw`` (D-step grid warped, D-scales fitted in ``nu``) is the D-K iteration of the sampled loop; the
+controller is mapped back, ``Kd(z) = Kw((2/dt)(z - 1)/(z + 1))``, and the result is discrete, its frequencies
+(grid, peaks) in rad/s of the sampled system, below the Nyquist frequency ``pi/dt``. The same route as
+:func:`helirobust.robust.hinf.hinfsyn` takes for discrete plants (Zhou, Doyle & Glover, *Robust and Optimal
+Control*, 1996, Sec. 21.1).
+
 Cost: per iteration one H-infinity synthesis (gamma search on the Riccati existence test), one pointwise
 D-scale optimization per frequency (tens of SVDs of ``N(j omega)``), one AB13MD call and power iteration at each
 of three frequencies, and the fits.
@@ -60,6 +72,7 @@ of three frequencies, and the fits.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -76,6 +89,7 @@ from helirobust.robust.mu import MuResult, mu_bounds
 from helirobust.robust.norms import hinf_norm
 from helirobust.robust.plant import GeneralizedPlant, named_ss
 from helirobust.robust.structure import Block, BlockStructure
+from helirobust.robust.w_plane import from_w_plane, to_w_plane, unwarp, warp
 
 __all__ = ["DKIteration", "DStep", "MusynResult", "d_step", "fitted_scaling_bound", "musyn", "pointwise_dscales",
            "relaxed_structure", "scaled_plant"]
@@ -206,6 +220,10 @@ class MusynResult:
         Why the iteration stopped.
     time_s : float
         Total wall-clock time (s).
+    sample_time_s : float or None
+        For a discrete plant: its sample time; ``controller`` and ``closed_loop`` are then discrete, ``omega``,
+        ``dstep.omega`` and the iterations' peak frequencies are rad/s of the sampled system, while ``hinf`` and
+        ``dscales`` belong to the w-plane design (their frequency is the warped ``nu``).
     """
 
     controller: control.StateSpace
@@ -222,10 +240,14 @@ class MusynResult:
     hinf: HinfResult | None
     stop_reason: str
     time_s: float
+    sample_time_s: float | None = None
 
     def summary(self) -> dict:
         """JSON-friendly summary: the history, the best iteration, the D-scales and the stop reason."""
         return {
+            "sample_time_s": self.sample_time_s,
+            "domain": ("continuous" if self.sample_time_s is None else
+                       "sampled: D-K iteration on the bilinear (w-plane) equivalent of the discrete plant"),
             "peak_upper": self.peak_upper, "peak_lower": self.peak_lower, "best_iteration": self.best_iteration,
             "controller_order": self.controller.nstates, "stop_reason": self.stop_reason, "time_s": self.time_s,
             "iterations": [it.summary() for it in self.iterations],
@@ -597,14 +619,16 @@ def musyn(P: GeneralizedPlant, structure: BlockStructure, *, omega=None,
     Parameters
     ----------
     P : GeneralizedPlant
-        Continuous uncertain generalized plant. The first ``structure.rows`` entries of ``P.w`` are Delta's
+        Uncertain generalized plant, continuous or discrete (see "Sampled-data plants" in the module
+        docstring). The first ``structure.rows`` entries of ``P.w`` are Delta's
         outputs ``v`` and the first ``structure.cols`` entries of ``P.z`` are Delta's inputs ``e``; the
         remaining ``w`` and ``z`` are the weighted performance channels (at least one of each).
     structure : BlockStructure
         Uncertainty structure (without the performance block).
     omega : array_like, optional
-        Frequency grid of the D-steps (rad/s, positive); default :func:`helirobust.robust.freqresp.default_grid`
-        of ``P`` with 60 points.
+        Frequency grid of the D-steps (rad/s, positive; below ``pi/dt`` for a discrete plant); default
+        :func:`helirobust.robust.freqresp.default_grid` of ``P`` (of its w-plane equivalent, unwarped, for a
+        discrete plant) with 60 points.
     order : int, "auto" or "per-block"
         Order of every rational D-scale; "auto" picks, per iteration, the lowest order up to ``max_order``
         whose fit passes the check (``fit_tol``), the same for every block; "per-block" picks each block's
@@ -623,7 +647,7 @@ def musyn(P: GeneralizedPlant, structure: BlockStructure, *, omega=None,
         and then with a larger back-off (up to 1.1 times ``gamma_rel``).
     initial : HinfResult or control.StateSpace, optional
         An H-infinity design of ``P``, or any stabilizing controller ``y -> u`` of it, to start from (iteration 1);
-        default: an H-infinity design of ``P`` made here.
+        default: an H-infinity design of ``P`` made here. For a discrete plant a controller with its sample time.
     time_limit_s : float
         Wall-clock limit (s), checked after every iteration; reaching it stops the iteration (``stop_reason``).
 
@@ -644,7 +668,9 @@ def musyn(P: GeneralizedPlant, structure: BlockStructure, *, omega=None,
     if not isinstance(structure, BlockStructure):
         raise InputError("structure", f"must be a BlockStructure, got {type(structure).__name__}")
     if P.is_discrete:
-        raise InputError("P", "must be continuous-time (map a discrete plant with the bilinear transform first)")
+        return _sampled_musyn(P, structure, omega=omega, order=order, max_order=max_order, max_iter=max_iter,
+                              tol=tol, fit_tol=fit_tol, gamma_rel=gamma_rel, hinf_rtol=hinf_rtol, initial=initial,
+                              time_limit_s=time_limit_s)
     n_w, n_z = P.nw - structure.rows, P.nz - structure.cols
     if n_w < 1 or n_z < 1:
         raise InputError("P", f"needs Delta's {structure.rows} outputs first in w and its {structure.cols} inputs "
@@ -732,3 +758,38 @@ def musyn(P: GeneralizedPlant, structure: BlockStructure, *, omega=None,
                        peak_lower=float(mu_b.peak_lower), best_iteration=it_b, iterations=tuple(iterations),
                        dstep=mu_b, dscales=d_b, omega=omega, structure=structure, relaxed_structure=relaxed,
                        hinf=h_b, stop_reason=stop, time_s=time.perf_counter() - t0)
+
+
+def _sampled_musyn(P: GeneralizedPlant, structure: BlockStructure, *, omega, initial, **kw) -> MusynResult:
+    """:func:`musyn` of a discrete plant: the D-K iteration on its w-plane equivalent, the controller mapped back
+    (module docstring, "Sampled-data plants")."""
+    dt = float(P.dt)
+    Pw = GeneralizedPlant(to_w_plane(P.system), P.w, P.u, P.z, P.y, P.spec)
+    if omega is None:
+        nu = default_grid(Pw.system, n=60)
+    else:
+        w = np.asarray(omega, dtype=float).ravel()
+        if w.size < 2 or not np.all(np.isfinite(w)) or np.any(w <= 0) or np.any(w >= math.pi / dt):
+            raise InputError("omega", f"needs at least two frequencies in (0, pi/dt) = (0, {math.pi / dt:.4g}) rad/s "
+                                      f"for the sample time {dt:g} s")
+        nu = warp(w, dt)
+    if initial is not None:
+        K0 = initial.controller if isinstance(initial, HinfResult) else initial
+        if not isinstance(K0, control.StateSpace):
+            raise InputError("initial", f"must be a HinfResult or a controller StateSpace, got {type(K0).__name__}")
+        if K0.dt != P.dt:
+            raise InputError("initial", f"must be a discrete controller with the plant's sample time {dt:g} s, got "
+                                        f"dt = {K0.dt!r}")
+        initial = to_w_plane(K0)
+    res = musyn(Pw, structure, omega=nu, initial=initial, **kw)
+    K = from_w_plane(res.controller, dt)
+    its = tuple(dataclasses.replace(it, peak_frequency_rad_s=float(unwarp(it.peak_frequency_rad_s, dt)))
+                for it in res.iterations)
+    low = res.dstep.lower
+    low = dataclasses.replace(low, omega=None if low.omega is None else unwarp(low.omega, dt),
+                              peak_frequency_rad_s=None if low.peak_frequency_rad_s is None
+                              else float(unwarp(low.peak_frequency_rad_s, dt)))
+    dstep = dataclasses.replace(res.dstep, omega=unwarp(res.dstep.omega, dt), lower=low,
+                                peak_frequency_rad_s=float(unwarp(res.dstep.peak_frequency_rad_s, dt)))
+    return dataclasses.replace(res, controller=K, closed_loop=P.close(K), omega=unwarp(res.omega, dt),
+                               iterations=its, dstep=dstep, sample_time_s=dt)

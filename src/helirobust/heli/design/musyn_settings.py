@@ -26,6 +26,8 @@ multi-parameter uncertainty (:mod:`helirobust.heli.mu_design`, docs/robustness.m
     reduction_tol = 0.05     # allowed rise of the verified mu peak by order reduction
     time_limit_s = 300.0     # s, limit on the D-K iteration
     flight_scenario = ""     # scenario preset of the worst-case flights; "" chooses by the tracked outputs
+    sample_time_s = 0.01     # optional: the D-K iteration on the plant sampled at this period (ZOH) for the
+                             # flight computer; the mu controller is then discrete (omega_max below pi/sample_time_s)
 
 Every key is optional; unknown keys and out-of-range values are errors naming the field.
 """
@@ -45,7 +47,7 @@ from ..uncertain_plant import DEFAULT_PARAMETERS as DEFAULT_MUSYN_PARAMETERS
 __all__ = ["MuSynthesisSettings", "parse_musyn_settings", "DEFAULT_MUSYN_PARAMETERS"]
 _KEYS = ("parameters", "rank_rtol", "unmodelled", "r0", "servo_range", "r_inf", "delay_s", "performance_level",
          "order", "max_order", "max_iter", "tol", "gamma_rel", "omega_min", "omega_max", "n_frequencies",
-         "check_frequencies", "reduction_tol", "time_limit_s", "flight_scenario")
+         "check_frequencies", "reduction_tol", "time_limit_s", "flight_scenario", "sample_time_s")
 _LEVELS = ("weights", "gamma")
 
 
@@ -73,6 +75,7 @@ class MuSynthesisSettings:
     reduction_tol: float = 0.05
     time_limit_s: float = 300.0
     flight_scenario: str = ""
+    sample_time_s: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """The ``[synthesis.musyn]`` table (JSON- and TOML-ready)."""
@@ -83,7 +86,8 @@ class MuSynthesisSettings:
                 "gamma_rel": self.gamma_rel, "omega_min": self.omega_min, "omega_max": self.omega_max,
                 "n_frequencies": self.n_frequencies, "check_frequencies": self.check_frequencies,
                 "reduction_tol": self.reduction_tol, "time_limit_s": self.time_limit_s,
-                "flight_scenario": self.flight_scenario}
+                "flight_scenario": self.flight_scenario,
+                **({} if self.sample_time_s is None else {"sample_time_s": self.sample_time_s})}
 
     @property
     def omega(self) -> np.ndarray:
@@ -92,7 +96,18 @@ class MuSynthesisSettings:
 
     @property
     def check_omega(self) -> np.ndarray:
-        """Grid of the independent verification (rad/s), ``omega = 0`` included."""
+        """Grid of the independent verification (rad/s), ``omega = 0`` included; for a sampled design its
+        points below 0.9 times the Nyquist frequency ``pi/sample_time_s`` and 0.9 and 0.99 times it."""
+        w = np.logspace(math.log10(self.omega_min), math.log10(self.omega_max), int(self.check_frequencies))
+        if self.sample_time_s is not None:
+            nyq = math.pi / self.sample_time_s
+            w = np.union1d(w[w < 0.9 * nyq], [0.9 * nyq, 0.99 * nyq])
+        return np.union1d(w, [0.0])
+
+    @property
+    def continuous_check_omega(self) -> np.ndarray:
+        """The verification grid of a continuous loop (the H-infinity start of a sampled design is checked on
+        its continuous loop too): :attr:`check_omega` without the sampled design's cut."""
         w = np.logspace(math.log10(self.omega_min), math.log10(self.omega_max), int(self.check_frequencies))
         return np.union1d(w, [0.0])
 
@@ -131,7 +146,13 @@ def parse_musyn_settings(table: Mapping[str, Any], source: str | None = None) ->
         reduction_tol=get_number(table, "reduction_tol", f, source, 0.05, nonnegative=True, hi=1.0),
         time_limit_s=get_number(table, "time_limit_s", f, source, 300.0, positive=True),
         flight_scenario=get_str(table, "flight_scenario", f, source, ""),
+        sample_time_s=(get_number(table, "sample_time_s", f, source, positive=True, hi=0.1)
+                       if "sample_time_s" in table else None),
     )
     if s.omega_max <= s.omega_min:
         raise ConfigError(f"{f}.omega_max", f"must exceed omega_min ({s.omega_min:g}), got {s.omega_max:g}", source)
+    if s.sample_time_s is not None and s.omega_max >= math.pi / s.sample_time_s:
+        raise ConfigError(f"{f}.omega_max", f"must be below the Nyquist frequency pi/sample_time_s = "
+                                            f"{math.pi / s.sample_time_s:.4g} rad/s of the sampled design, got "
+                                            f"{s.omega_max:g}", source)
     return s

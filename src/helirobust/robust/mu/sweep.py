@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import scipy.optimize
 
@@ -13,6 +15,8 @@ from helirobust.robust.mu._upper import UpperMethod, _DGProblem
 from helirobust.robust.mu.bounds import MuResult, _assemble, _bounds_one, _check_method, _PointResult
 from helirobust.robust.mu.crossing import _freqresp11, destabilizing_scale, partitioned
 from helirobust.robust.structure import BlockStructure
+from helirobust.robust.uncertain import UncertainSystem
+from helirobust.robust.w_plane import to_w_plane, unwarp, warp
 
 __all__ = ["mu_analysis"]
 
@@ -55,14 +59,17 @@ def mu_analysis(M, structure: BlockStructure | None = None, omega=None, *, metho
     ----------
     M : UncertainSystem or control.StateSpace
         An :class:`~helirobust.robust.uncertain.UncertainSystem` (its ``M`` and ``structure`` are used), or:
-        Continuous-time system in the upper-LFT form ``Fu(M, Delta)``: its first ``structure.rows`` inputs are
+        System in the upper-LFT form ``Fu(M, Delta)``: its first ``structure.rows`` inputs are
         driven by Delta and its first ``structure.cols`` outputs feed Delta; further channels (performance
-        inputs and outputs) are ignored. Only ``M11`` enters mu.
+        inputs and outputs) are ignored. Only ``M11`` enters mu. A discrete ``M`` (sample time ``dt``) is analysed
+        on the unit circle, ``M11(exp(j omega dt))``, through its bilinear (w-plane) equivalent
+        (:mod:`helirobust.robust.w_plane`): the same bounds at the warped frequencies, reported at ``omega``.
     structure : BlockStructure or None
         None (or the same structure) when ``M`` is an UncertainSystem.
     omega : array_like, optional
         Frequency grid (rad/s, >= 0; ``inf`` evaluates ``M11(j inf) = D11``); default 200 points of
-        :func:`~helirobust.robust.freqresp.default_grid` (``n=200``) of M.
+        :func:`~helirobust.robust.freqresp.default_grid` (``n=200``) of M. For a discrete ``M`` below the
+        Nyquist frequency ``pi/dt`` (default: the grid of its w-plane equivalent, unwarped).
     method : {"auto", "ab13md", "dg"}
         Upper-bound method, see :func:`mu_bounds`.
     refine : bool
@@ -82,6 +89,11 @@ def mu_analysis(M, structure: BlockStructure | None = None, omega=None, *, metho
     MuResult
     """
     _check_method(method)
+    sys = M.M if isinstance(M, UncertainSystem) else M
+    dt = getattr(sys, "dt", 0)
+    if not isinstance(dt, bool) and isinstance(dt, (int, float)) and dt > 0:
+        return _discrete_analysis(M, structure, omega, float(dt), method=method, refine=refine, rng=rng,
+                                  n_random_starts=n_random_starts, n_directions=n_directions)
     M, structure, A, _, _, _ = partitioned(M, structure)
     lay = _layout(structure)
     dgp = _DGProblem(lay)
@@ -159,3 +171,20 @@ def mu_analysis(M, structure: BlockStructure | None = None, omega=None, *, metho
     M_sorted = np.array(M_all)[order]
     ref_sorted = np.array(ref)[order]
     return _assemble(structure, lay, w_sorted, pts_sorted, M_sorted, ref_sorted, method, stable)
+
+
+def _discrete_analysis(M, structure, omega, dt: float, **kw) -> MuResult:
+    """:func:`mu_analysis` of a discrete ``M`` on its w-plane equivalent, frequencies reported unwarped."""
+    if isinstance(M, UncertainSystem):
+        M = dataclasses.replace(M, M=to_w_plane(M.M))
+    else:
+        M = to_w_plane(M)
+    nu = None if omega is None else warp(np.asarray(omega, dtype=float).ravel(), dt)
+    res = mu_analysis(M, structure, nu, **kw)
+
+    def back(w):
+        return None if w is None else float(unwarp(w, dt))
+
+    return dataclasses.replace(res, omega=None if res.omega is None else unwarp(res.omega, dt),
+                               peak_frequency_rad_s=back(res.peak_frequency_rad_s),
+                               worst_frequency_rad_s=back(res.worst_frequency_rad_s))
