@@ -315,7 +315,7 @@ def test_run_mu_design_hover_lowers_the_verified_mu(tmp_path):
     assert all(np.isfinite(v) for f in fl for v in f.tracking_rms.values())
     # the preset's D-K iteration runs on the plant sampled at 100 Hz: the mu controller is discrete, its sampled
     # loop stable, and it flies the worst cases to the end
-    assert res.controller.dt == 0.01 and m["verification"]["loop"].startswith("sampled at 100 Hz")
+    assert res.controller.dt == 0.01 and m["verification"]["loop"] == "sampled at 100 Hz"
     assert m["sampled_loop"]["mu"] < 1.0
     assert all(f.status == "completed" for f in fl if f.label.startswith("mu"))
 

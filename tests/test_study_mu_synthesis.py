@@ -70,7 +70,8 @@ def test_the_section_sets_the_hinf_start_against_the_mu_design():
     comparison, iterations = [b for b in sec.blocks if isinstance(b, Table)]
     assert comparison.columns == ("", "H∞", "μ design")
     rows = {r[0]: r[1:] for r in comparison.rows}
-    assert rows["verified robust-performance μ, upper / lower bound"] == ("1.47 / 1.41", "0.995 / 0.994")
+    assert rows["verified robust-performance μ, continuous loop, upper / lower bound"] == ("1.47 / 1.41",
+                                                                                         "0.995 / 0.994")
     assert rows["robust performance holds (verified μ < 1)"] == (False, True)
     assert rows["controller order"] == ("16", "80, reduced to 40 (verified)")
     assert rows["verified μ of the reduced controller"][1] == "0.998"   # the lowest order that met the tolerance
@@ -83,6 +84,24 @@ def test_the_section_sets_the_hinf_start_against_the_mu_design():
                                                                      "figures/musyn_rp_mu.png"]
     assert "nominal servos in the design model" in sec.blocks[0].text
     json.dumps(_outcome().summary())
+
+
+def test_the_section_of_a_sampled_design_says_which_loops_it_checked():
+    o = _outcome()
+    m = o.musyn
+    m["dk_iteration"]["sample_time_s"] = 0.01
+    m["verification"].update(loop="sampled at 100 Hz", hinf_continuous=_check(1.466, 1.41, 0.84))
+    m["sampled_loop"]["mu"] = 0.99997
+    sec = section_musyn(SimpleNamespace(musyn=o))
+    rows = {r[0]: r[1:] for r in [b for b in sec.blocks if isinstance(b, Table)][0].rows}
+    assert rows["verified robust-performance μ, loop sampled at 100 Hz, upper / lower bound"] == ("1.47 / 1.41",
+                                                                                                "0.995 / 0.994")
+    assert rows["continuous loop (the design model without the sampling): verified μ / nominal performance"] == (
+        "1.47 / 0.84", "—")
+    assert rows["multiloop disk margin α at the plant input (sampled loop)"] == ("0.7", "0.6")
+    key = "nominal loop sampled at 100 Hz (H∞ by ZOH, μ controller discrete as designed): spectral radius (< 1 stable)"
+    assert rows[key] == ("0.9998", "1.0000")
+    assert "discrete and flown as designed" in sec.blocks[0].text
 
 
 def test_without_the_stage_the_report_says_how_to_get_the_section(tmp_path):

@@ -55,7 +55,8 @@ in the same process, checks that the two answers agree, and measures the peak me
     Mu-synthesis by D-K iteration (:func:`helirobust.robust.musyn.musyn`) of the hover design against the
     multi-parameter uncertainty (:func:`helirobust.heli.uncertain_plant.multi_parameter_plant`: mass, I_xx, I_yy,
     K_beta, gamma_fb at +-20 %, input-multiplicative unmodelled servo dynamics), from the H-infinity controller,
-    with the settings of :class:`helirobust.heli.mu_design.MuSynthesisSettings`; the re-trims that build the
+    with the settings of :class:`helirobust.heli.mu_design.MuSynthesisSettings` (the preset's: on the plant sampled
+    at 100 Hz, in the w-plane, from the H-infinity controller sampled by ZOH); the re-trims that build the
     uncertain plant are outside the timing. Target: the whole iteration under 30 s. No Python tool does
     mu-synthesis (MATLAB's ``musyn`` is the reference): the peer is "none"; agreement: the iteration lowers the
     peak mu of the H-infinity design and its lower bounds stay below its upper bounds.
@@ -1290,11 +1291,14 @@ def bench_musyn(problem: HoverProblem, settings: BenchSettings) -> CaseResult:
     plant = design_plant(config, ms)
     level = 1.0 if ms.performance_level == "weights" else design.gamma
     P = mu_generalized_plant(plant.system, design.generalized_plant.spec, level)
+    K0 = design.controller
+    if ms.sample_time_s is not None:  # as the design does it (heli.mu_design.mu_synthesis_design)
+        P, K0 = P.sample(ms.sample_time_s, "zoh"), control.sample_system(K0, ms.sample_time_s, "zoh")
     load = _load()
 
     def run():
         return musyn(P, plant.structure, omega=ms.omega, order=ms.order, max_order=ms.max_order,
-                     max_iter=ms.max_iter, tol=ms.tol, gamma_rel=ms.gamma_rel, initial=design.controller,
+                     max_iter=ms.max_iter, tol=ms.tol, gamma_rel=ms.gamma_rel, initial=K0,
                      time_limit_s=ms.time_limit_s)
 
     t_ours, res = time_call(run, 1, warmup=0)  # one run: the iteration is itself dozens of syntheses and sweeps
@@ -1304,7 +1308,9 @@ def bench_musyn(problem: HoverProblem, settings: BenchSettings) -> CaseResult:
     return CaseResult(
         "musyn", t_ours.wall_s, t_ours.cpu_s, "none", None, None, None, None, agree, float("nan"), "< 30 s",
         _meets(t_ours.cpu_s, 30.0, "time"), _meets(t_ours.wall_s, 30.0, "time"), t_ours.runs, 0, load,
-        f"D-K iteration of hover-musyn (hover on the model with its servos), Delta = {blocks} + performance; "
+        f"D-K iteration of hover-musyn (hover on the model with its servos"
+        + ("" if ms.sample_time_s is None else f", sampled at {1.0 / ms.sample_time_s:g} Hz")
+        + f"), Delta = {blocks} + performance; "
         f"{ms.n_frequencies} frequencies, D-scales of order {ms.order} (max {ms.max_order}), at most {ms.max_iter} "
         f"iterations; {len(its)} iterations ({res.stop_reason}); "
         "no Python peer does mu-synthesis; agree: the peak mu falls below the H-infinity design's and lower <= upper "

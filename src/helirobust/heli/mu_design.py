@@ -363,7 +363,7 @@ class MuDesign:
             "verification": {"hinf": self.hinf_check.summary(), "mu": self.mu_check.summary(),
                              "improved": bool(self.mu_check.peak_upper < self.hinf_check.peak_upper),
                              "loop": ("continuous" if self.settings.sample_time_s is None else
-                                      f"sampled at {1.0 / self.settings.sample_time_s:g} Hz (zero-order hold)"),
+                                      f"sampled at {1.0 / self.settings.sample_time_s:g} Hz"),
                              "hinf_continuous": (None if self.hinf_continuous_check is None
                                                  else self.hinf_continuous_check.summary())},
             "reduction": None if self.reduced is None else self.reduced.summary(),

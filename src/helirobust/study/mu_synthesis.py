@@ -149,6 +149,11 @@ def _flight_cell(f: dict | None) -> str:
     return f"{rms} ({f['status']})"
 
 
+def _loop_words(v: dict) -> str:
+    loop = v.get("loop", "continuous")
+    return "continuous loop" if loop == "continuous" else f"loop {loop}"
+
+
 def _comparison_rows(m: dict, hinf_order: int) -> tuple:
     v, dk = m["verification"], m["dk_iteration"]
     h, u = v["hinf"], v["mu"]
@@ -161,30 +166,36 @@ def _comparison_rows(m: dict, hinf_order: int) -> tuple:
         ("D-K iteration: complex μ of the relaxed structure", f"{fmt(its[0]['peak_upper'])} (iteration 1)",
          f"{fmt(dk['peak_upper'])} (iteration {dk['best_iteration']} of {len(its)}, {best['controller_order']} "
          "states)"),
-        ("verified robust-performance μ, upper / lower bound", f"{fmt(h['peak_upper'])} / {fmt(h['peak_lower'])}",
-         f"{fmt(u['peak_upper'])} / {fmt(u['peak_lower'])}"),
+        (f"verified robust-performance μ, {_loop_words(v)}, upper / lower bound",
+         f"{fmt(h['peak_upper'])} / {fmt(h['peak_lower'])}", f"{fmt(u['peak_upper'])} / {fmt(u['peak_lower'])}"),
         ("at (rad/s)", fmt(h["peak_frequency_rad_s"]), fmt(u["peak_frequency_rad_s"])),
         ("robust performance holds (verified μ < 1)", bool(h["holds"]), bool(u["holds"])),
         ("nominal performance ‖z/w‖∞", fmt(h["nominal_performance"]), fmt(u["nominal_performance"])),
-        ("controller order", str(hinf_order), order_mu),
     ]
+    hc = v.get("hinf_continuous")
+    if hc is not None:
+        rows.append(("continuous loop (the design model without the sampling): verified μ / nominal performance",
+                     f"{fmt(hc['peak_upper'])} / {fmt(hc['nominal_performance'])}", "—"))
+    rows.append(("controller order", str(hinf_order), order_mu))
     if red.get("rows"):
         last = [r for r in red["rows"] if r.get("meets")]
         if last:
             rows.append(("verified μ of the reduced controller", "—", fmt(last[-1]["rp_peak_upper"])))
     mg = m.get("margins") or {}
     if mg:
+        where = " (sampled loop)" if dk.get("sample_time_s") else ""
         for loc in ("input", "output"):
-            rows.append((f"multiloop disk margin α at the plant {loc}", fmt(mg["hinf"][loc]["multiloop_alpha"]),
+            rows.append((f"multiloop disk margin α at the plant {loc}{where}", fmt(mg["hinf"][loc]["multiloop_alpha"]),
                          fmt(mg["mu"][loc]["multiloop_alpha"])))
-        rows.append(("smallest loop-at-a-time gain margin at the plant input (dB)",
+        rows.append((f"smallest loop-at-a-time gain margin at the plant input (dB){where}",
                      fmt(mg["hinf"]["input"]["gain_margin_db_min"]), fmt(mg["mu"]["input"]["gain_margin_db_min"])))
-        rows.append(("smallest loop-at-a-time phase margin at the plant input (°)",
+        rows.append((f"smallest loop-at-a-time phase margin at the plant input (°){where}",
                      fmt(mg["hinf"]["input"]["phase_margin_deg_min"]),
                      fmt(mg["mu"]["input"]["phase_margin_deg_min"])))
     sd = m.get("sampled_loop")
     if sd:
-        rows.append((f"nominal loop sampled at {fmt(sd['rate_hz'])} Hz (ZOH): spectral radius (< 1 stable)",
+        how = ("H∞ by ZOH, μ controller discrete as designed" if dk.get("sample_time_s") else "ZOH")
+        rows.append((f"nominal loop sampled at {fmt(sd['rate_hz'])} Hz ({how}): spectral radius (< 1 stable)",
                      f"{sd['hinf']:.4f}", f"{sd['mu']:.4f}"))
     flights = {f["label"]: f for f in m.get("worst_case_flights") or ()}
     for case, what in (("hinf_worst_case", "the H∞ start's"), ("mu_worst_case", "the μ design's")):
@@ -228,10 +239,16 @@ def section_musyn(ctx: RunContext) -> Section:
            f"{100 * um['servo_range']:g} %)" if um else "")
     dk = m["dk_iteration"]
     s = o.seconds
+    dt = dk.get("sample_time_s")
+    sampled = (f" The D-K iteration runs on the plant sampled at the flight computer's {fmt(1.0 / dt)} Hz "
+               "(zero-order hold; designed on its bilinear w-plane equivalent), from the H∞ controller sampled as "
+               "the flights sample it: the μ controller is discrete and flown as designed, and the verification "
+               "checks both controllers' sampled loops (μ on the unit circle, below the Nyquist frequency)."
+               if dt else "")
     intro = Prose(
         f"`{o.design}` (folder [{o.folder}]({o.folder}/design.json)): the hover design's weights with "
         f"{servo}, redesigned by μ-synthesis (D-K iteration, docs/robustness.md) from its H∞ controller against "
-        f"{params}{unm}. Robust performance means the weights' bounds (‖z/w‖∞ < 1, paper Eqs 29 and 32) for "
+        f"{params}{unm}.{sampled} Robust performance means the weights' bounds (‖z/w‖∞ < 1, paper Eqs 29 and 32) for "
         f"every plant of the set. The iteration stopped: {dk['stop_reason']}. The verification rebuilds the "
         "uncertain closed loop from the plant and each controller and computes μ with the exact mixed structure "
         "(real repeated parameters; D-G upper and power-iteration lower bound), independently of the "
