@@ -152,6 +152,10 @@ def test_the_stage_designs_verifies_and_reports(tmp_path):
     v = s["musyn"]["verification"]
     assert v["mu"]["peak_upper"] < v["hinf"]["peak_upper"]
     assert len(s["musyn"]["worst_case_flights"]) == 4
+    # the D-K iteration on the plant sampled at 100 Hz: a stable sampled loop, and every worst-case flight of
+    # the mu controller (flown as the discrete controller it is) completes
+    assert s["musyn"]["dk_iteration"]["sample_time_s"] == 0.01 and s["musyn"]["sampled_loop"]["mu"] < 1.0
+    assert all(f["status"] == "completed" for f in s["musyn"]["worst_case_flights"])
     for f in s["figures"].values():
         assert (tmp_path / f).is_file()
     html = (tmp_path / "report.html").read_text(encoding="utf-8")

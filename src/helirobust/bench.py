@@ -1308,7 +1308,7 @@ def bench_musyn(problem: HoverProblem, settings: BenchSettings) -> CaseResult:
     return CaseResult(
         "musyn", t_ours.wall_s, t_ours.cpu_s, "none", None, None, None, None, agree, float("nan"), "< 30 s",
         _meets(t_ours.cpu_s, 30.0, "time"), _meets(t_ours.wall_s, 30.0, "time"), t_ours.runs, 0, load,
-        f"D-K iteration of hover-musyn (hover on the model with its servos"
+        "D-K iteration of hover-musyn (hover on the model with its servos"
         + ("" if ms.sample_time_s is None else f", sampled at {1.0 / ms.sample_time_s:g} Hz")
         + f"), Delta = {blocks} + performance; "
         f"{ms.n_frequencies} frequencies, D-scales of order {ms.order} (max {ms.max_order}), at most {ms.max_iter} "
