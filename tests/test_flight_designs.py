@@ -477,3 +477,36 @@ def test_loop_criteria_measure_the_hold_engaged_unless_asked_not_to(hover_attitu
         assert lc.held.loop_margins[lm.channel]["gain_margin_db"] == pytest.approx(lm.classical.gain_margin_db)
     assert lc.summary()["velocity_hold_engaged"]["delay_stable"] is True
     assert loop_criteria(hover_attitude, multiloop=False, hold_margins=False).held is None
+
+
+def test_simulate_flies_a_flight_design_over_the_mass_range(hover_attitude, tmp_path, capsys):
+    """`helirobust simulate --nonlinear --deltas` on a design whose model has its servos (issue: "Nonlinear runs
+    over the mass range"): the linear mass family has the servos in series like the design model, each delta is
+    flown on the re-trimmed nonlinear helicopter with its own history and exit status, and a step back to the
+    centre of an axis the velocity hold takes over is not measured as a reference step."""
+    from helirobust.cli import main
+
+    out = tmp_path / "run"
+    code = main(["simulate", "--design", hover_attitude.directory, "--scenario", "hover-small", "--nonlinear",
+                 "--deltas", "1", "--out", str(out), "--json", "--no-figures", "--quiet"])
+    stdout, err = capsys.readouterr()
+    assert code == 0, err
+    m = json.loads(stdout)
+    assert m["family"]["delta=1"]["exit_status"] == "completed"       # the linear family member, servos included
+    member = m["nonlinear_family"]["delta=1"]
+    assert member["exit_status"] == "completed"
+    assert member["mass_kg"] == pytest.approx(1.2 * load_airframe("xcell60").mass.m)   # m0 (1 + 0.2 delta)
+    assert (out / "nonlinear_delta=1.csv").is_file()
+    threshold = hover_attitude.summary["velocity_hold"]["threshold_rad"]
+    refs = {r.channel: r for r in load_scenario("hover-small").references}
+    handed = 0
+    for run in (m["nonlinear"], member):
+        for ch in ("theta", "phi"):
+            ends = [v for t, v in zip(refs[ch].times_s, refs[ch].values) if t > 0]
+            assert len(run[ch]) == len(ends)
+            for k, step in run[ch].items():
+                centred = abs(ends[int(k)]) <= threshold
+                assert ("velocity_hold" in step) == centred, (ch, k, step)
+                assert (step["overshoot_pct"] is None) == centred, (ch, k, step)
+                handed += centred
+    assert handed > 0   # hover-small steps both angles back to the centre: the test sees the handover

@@ -8,6 +8,7 @@ Sec. 5-3): overshoot ``exp(-pi zeta / sqrt(1 - zeta^2))``, peak time ``pi / (wn 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -178,6 +179,27 @@ def test_metrics_json_schema():
     rec = HM.metrics_table(res).summary()[0]
     assert {"scenario", "run", "kind", "channel", "step", "t0_s", "t_end_s", "step_size", "complete",
             "undefined"} <= set(rec)
+
+
+def test_a_step_back_to_the_centre_of_a_held_axis_is_not_measured():
+    """With a velocity hold on theta (threshold 0.005 rad), a step whose reference ends at the centre hands the
+    axis to the hold: its metrics are undefined and it says why; a step away from the centre keeps its metrics,
+    the same numbers as without the hold argument."""
+    sc = Scenario(name="pitch", description="", flight="hover", duration_s=20.0, dt_s=0.01,
+                  references=(Reference("theta", (1.0, 11.0), (0.05, 0.0)),))
+    res = S.simulate_linear(_loop(), sc)
+    plain = HM.metrics_json(res)
+    held = HM.metrics_json(res, held={"theta": 0.005})
+    np.testing.assert_equal(held["theta"]["0"], plain["theta"]["0"])   # 0 -> 0.05: away from the centre
+    back = held["theta"]["1"]                                    # 0.05 -> 0: the hold's
+    assert back["velocity_hold"] == HM.HOLD_HANDOVER_NOTE
+    assert all(math.isnan(back[k]) for k in HM.METRIC_KEYS)
+    assert not math.isnan(plain["theta"]["1"]["rise_time_s"])   # measured when nothing holds the axis
+    assert back["step_time_s"] == plain["theta"]["1"]["step_time_s"]
+    # a step that ends off the centre by more than the threshold stays a reference step
+    off = dataclasses.replace(sc, references=(Reference("theta", (1.0, 11.0), (0.05, 0.02)),))
+    step = HM.metrics_json(S.simulate_linear(_loop(), off), held={"theta": 0.005})["theta"]["1"]
+    assert "velocity_hold" not in step and not math.isnan(step["rise_time_s"])
 
 
 def test_diverged_run_has_undefined_metrics_with_reasons():

@@ -505,3 +505,20 @@ def test_evaluate_batch_names_an_ill_posed_sample_and_refuses_complex_blocks():
     Uc = UncertainSystem(M, BlockStructure((Block.complex("c"),)), (UComplex("c", 0.0, radius=1.0),))
     with pytest.raises(UnsupportedError, match="real"):
         Uc.evaluate_batch(np.zeros((1, 1)))
+
+
+def test_with_state_order_is_a_similarity_transform():
+    """Permuting the states by name changes no member of the family: the frequency response of the system at a
+    drawn delta is the same before and after (independent evaluation at s = 0.7j), and the names follow."""
+    k = UReal("k", 2.0, percent=30)
+    G = control.ss([[-1.0, 2.0], [0.0, -3.0]], [[0.0], [1.0]], [[1.0, 0.0]], 0, states=["a", "b"],
+                   inputs=["u"], outputs=["y"])
+    U = series(k * control.ss([[-5.0]], [[1.0]], [[5.0]], 0, states=["c"], inputs=["u"], outputs=["w"]), G)
+    order = ["b", "c", "a"] if set(U.state_labels) == {"a", "b", "c"} else list(reversed(U.state_labels))
+    P = U.with_state_order(order)
+    assert list(P.state_labels) == order
+    for d in (-1.0, 0.3, 1.0):
+        a, b = U.evaluate({"k": d}), P.evaluate({"k": d})
+        np.testing.assert_allclose(a(0.7j), b(0.7j), rtol=1e-12)
+    with pytest.raises(InputError, match="states"):
+        U.with_state_order(order[:-1])

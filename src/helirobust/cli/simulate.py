@@ -20,8 +20,8 @@ nonlinear, with the step metrics of the paper's Table 1.
   ``metrics.json`` ``nonlinear.sensor_delay`` says what was asked, what was applied and its ``source``
   (``caller``, ``scenario``, ``design``, ``none``). The linear prediction beside it has no delay. A design with
   a ``[velocity_hold]`` flies it in the nonlinear flights (``nonlinear.velocity_hold``), not in the linear runs;
-  a reference step back to the centre then hands the axis to the hold, so that step's metrics read against the
-  scenario's zero, not against the braking attitude flown.
+  a reference step back to the centre then hands the axis to the hold, which flies a braking attitude there,
+  so that step is not measured: its metrics are ``null`` and it carries ``velocity_hold`` with the reason.
 * Every part draws its noise (and the family its random deltas) from ``numpy.random.default_rng(--seed)``
   (default 0): the same seed gives the same files.
 
@@ -243,7 +243,8 @@ def _run(args, design_dir, scenario, out, deltas, samples, seed, mass_range, rat
                                         sensor_delay_s=delay)
         put("nonlinear", cmp_.nonlinear)
         put("nonlinear_linear", cmp_.linear)
-        entry = metrics_json(cmp_.nonlinear)
+        held = None if nloop.velocity_hold is None else nloop.velocity_hold.centred_thresholds()
+        entry = metrics_json(cmp_.nonlinear, held=held)
         entry["controller"] = "discrete" if design.controller_discrete is not None else "continuous (ZOH)"
         entry["controller_rate_hz"] = nl_rate
         entry["saturated_fraction"] = dict(cmp_.nonlinear.saturated_fraction)
@@ -445,6 +446,7 @@ def _nonlinear_family(nloop, scenario, deltas, mass_range: float, seed: int, rat
     from ..heli.closed_loop_metrics import metrics_json
 
     m0 = nloop.airframe.mass.m
+    held = None if nloop.velocity_hold is None else nloop.velocity_hold.centred_thresholds()
     out = {}
     for d in deltas:
         mass = m0 * (1.0 + mass_range * d)
@@ -454,7 +456,7 @@ def _nonlinear_family(nloop, scenario, deltas, mass_range: float, seed: int, rat
         run = simulate_nonlinear_design(loop_at_mass(nloop, mass), scenario, np.random.default_rng(seed),
                                         controller_rate_hz=rate, sensor_delay_s=delay)
         put(f"nonlinear_{label}", run.result)
-        entry = metrics_json(run.result)
+        entry = metrics_json(run.result, held=held)
         entry.update({"delta": d, "mass_kg": mass, "saturated_fraction": dict(run.result.saturated_fraction)})
         out[label] = entry
     return out
@@ -467,6 +469,10 @@ def _print(metrics: dict, out: Path) -> None:
             if not isinstance(steps, dict) or not steps or not all(k.isdigit() for k in steps):
                 continue
             for s in steps.values():
+                if s.get("velocity_hold"):
+                    print(f"  {ch} step of {fmt(s['step_size'], '.3g')} at {fmt(s['step_time_s'], '.3g')} s back to "
+                          f"the centre: not measured ({s['velocity_hold']})")
+                    continue
                 vals = ", ".join(f"{label} {fmt(s[n], '.3g')}{unit}" for n, label, unit in (
                     ("rise_time_s", "rise time", " s"), ("overshoot_pct", "overshoot", " %"),
                     ("settling_time_s", "settling time", " s"), ("steady_state_error", "steady-state error", "")))

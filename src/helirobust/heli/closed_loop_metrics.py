@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Iterable, Sequence
+from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -295,22 +295,40 @@ def unit_step_metrics(steps: StepResponses, **options) -> MetricsTable:
     return MetricsTable(tuple(rows))
 
 
-def _json_steps(table: MetricsTable, scenario: str, channels: Sequence[str]) -> dict:
+#: The note on a step back to the centre of an axis whose velocity hold took over (``metrics_json(held=...)``).
+HOLD_HANDOVER_NOTE = ("stick centred: the velocity hold flies a braking attitude from the measured velocity on "
+                      "this axis, not the reference; not a reference step, its step metrics are undefined")
+
+
+def _json_steps(table: MetricsTable, scenario: str, channels: Sequence[str],
+                held: Mapping[str, float] | None = None) -> dict:
     out: dict = {ch: {} for ch in channels}
+    held = held or {}
     for r in sorted(table.rows, key=lambda r: (r.channel, r.step)):
         if r.scenario == scenario and r.channel in out:
-            out[r.channel][str(r.step)] = {**r.metric_values(), "step_time_s": r.t0_s, "step_size": r.step_size}
+            values = r.metric_values()
+            entry = {"step_time_s": r.t0_s, "step_size": r.step_size}
+            if r.channel in held and abs(r.reference_to) <= held[r.channel]:
+                values = {k: math.nan for k in values}
+                entry["velocity_hold"] = HOLD_HANDOVER_NOTE
+            out[r.channel][str(r.step)] = {**values, **entry}
     return out
 
 
-def metrics_json(result: ClosedLoopResult, **options) -> dict:
+def metrics_json(result: ClosedLoopResult, *, held: Mapping[str, float] | None = None, **options) -> dict:
     """The ``metrics.json`` entry of one run: ``channel -> step index (str) -> {rise_time_s, overshoot_pct,
     peak_time_s, settling_time_s, steady_state_error, iae, peak_control, saturated_fraction, step_time_s,
     step_size}`` for every reference step of every tracked channel (an empty mapping for a channel whose reference
     never steps; disturbance steps are under ``disturbances``), plus ``exit_status`` and ``exit_reason``.
-    Undefined metrics are NaN (``null`` once written with :mod:`helirobust.fileio`)."""
+    Undefined metrics are NaN (``null`` once written with :mod:`helirobust.fileio`).
+
+    ``held`` maps each attitude channel of a flown velocity hold (:mod:`helirobust.heli.flight.velocity_hold`) to
+    its threshold (rad): a step whose reference ends within it of the centre hands the axis to the hold, which
+    flies a braking attitude there, so that step's metrics are NaN and the step says so (``velocity_hold``, the
+    text of :data:`HOLD_HANDOVER_NOTE`) instead of measuring the braking attitude against the centre.
+    ``options`` are those of :func:`result_metrics`."""
     table = metrics_table(result, **options)
-    out: dict = _json_steps(table, result.scenario, result.tracked)
+    out: dict = _json_steps(table, result.scenario, result.tracked, held)
     out["disturbances"] = disturbance_recovery_json(result)
     out["exit_status"] = result.status.value
     out["exit_reason"] = result.reason

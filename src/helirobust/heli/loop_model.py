@@ -41,11 +41,13 @@ from ..robust.lft import check_invertible, lft_lower_data
 from ..robust.plant import named_ss
 from ..robust.uncertain import UncertainSystem
 from ..robust.uncertain import interconnect as _interconnect
+from ..robust.uncertain import series
 from .airframe import Airframe, load_airframe
 from .design import AirframePlant, DesignResult, LoadedDesign, load_design
 from .flight.velocity_hold import VelocityHold
 from .trim import TrimPoint
 from .parameter_uncertainty import UncertainModel, mass_uncertainty
+from .uncertain_plant import servo_bank
 from .uncertain_parameters import DEFAULT_MASS_RANGE
 
 __all__ = ["LoopModel", "loop_from_design", "closed_loop", "close_matrices", "closed_loop_names", "sample_time_of"]
@@ -460,6 +462,10 @@ def loop_from_design(design: LoadedDesign | DesignResult | str, *, controller: s
         # finer grid is the uncertainty module's business, so the grid here is just those and the nominal
         U = mass_uncertainty(af, mass_range, speed=p.speed, direction=p.direction_deg, climb=p.climb,
                              subsystem=p.subsystem, grid=(-1.0, 0.0, 1.0))
+        if p.servos:  # the design model has the nominal servos in series with the controls, after its states
+            Us = series(servo_bank(af, list(U.system.input_labels)), U.system)
+            U = Us.with_state_order(list(U.system.state_labels) +
+                                    [x for x in Us.state_labels if x not in U.system.state_labels])
     elif uncertainty is not None:
         U = uncertainty
     return LoopModel(plant=G, controller=K, uncertain=U, trim_point=tp, airframe=af, name=cfg.name,

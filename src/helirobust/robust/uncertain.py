@@ -985,6 +985,20 @@ class UncertainSystem(_Arithmetic):
                          states=list(M.state_labels), name=M.name)
         return UncertainSystem(sub, S, self.elements)
 
+    def with_state_order(self, states: Sequence[str]) -> "UncertainSystem":
+        """The same system with its states permuted into the order of ``states`` (each state named once): a
+        similarity transform by a permutation, so every member of the family is the same system."""
+        have = list(self.state_labels)
+        want = [str(x) for x in states]
+        if sorted(want) != sorted(have) or len(set(want)) != len(want):
+            raise InputError("states", f"must name each of the {len(have)} states {have} once, got {want}")
+        p = [have.index(x) for x in want]
+        M = self.M
+        A, B, C = (np.asarray(X, dtype=float) for X in (M.A, M.B, M.C))
+        M2 = control.ss(A[np.ix_(p, p)], B[p, :], C[:, p], M.D, dt=M.dt, inputs=list(M.input_labels),
+                        outputs=list(M.output_labels), states=want, name=M.name)
+        return UncertainSystem(M2, self.structure, self.elements)
+
     def rename(self, *, inputs: Sequence[str] | None = None, outputs: Sequence[str] | None = None,
                states: Sequence[str] | None = None, name: str | None = None) -> "UncertainSystem":
         """A copy with new names for the system's own inputs, outputs, states or for the system."""

@@ -161,6 +161,11 @@ class VelocityHold:
         deflected, else ``f += alpha ((b - l) - f)`` and ``r = f``)."""
         return np.array([self.threshold_rad, self.alpha(ts), self.beta(ts)], dtype=float)
 
+    def centred_thresholds(self) -> dict[str, float]:
+        """``{attitude: threshold_rad}`` of every held axis: a reference within the threshold of the centre hands
+        that axis to the hold (the ``held`` argument of :func:`helirobust.heli.closed_loop_metrics.metrics_json`)."""
+        return {a.attitude: self.threshold_rad for a in self.axes}
+
     def summary(self) -> dict[str, Any]:
         return {"bandwidth_rad_s": self.bandwidth_rad_s, "threshold_rad": self.threshold_rad,
                 "filter_s": self.filter_s, "washout_rad_s": self.washout_rad_s,
