@@ -80,15 +80,16 @@ def _hold_doc(code: ControllerCode) -> str:
     hd = code.hold
     if hd is None:
         return ""
-    axes = "; ".join(f"{a} from {v}, gain {g:.6g} rad per m/s" for a, v, g in zip(hd.attitudes, hd.velocities, hd.gains))
+    axes = "; ".join(f"{a} from {v}, gain {g:.6g} rad per m/s"
+                     for a, v, g in zip(hd.attitudes, hd.velocities, hd.gains))
     return f"""
  *
  * VELOCITY HOLD (attitude command, velocity hold; docs/designs.md, hover-attitude): {axes}.
  * Each sample, before the controller, per axis i: b = HOLD_GAIN[i] (meas[HOLD_VEL[i]] - HOLD_VEL_TRIM[i]);
  *   l[i] += HOLD_BETA (b - l[i]) (washout); while the stick is deflected, |ref[HOLD_REF[i]] - HOLD_ATT_TRIM[i]| >
- *   HOLD_THRESHOLD ({hd.threshold_rad:g} rad), f[i] = ref - HOLD_ATT_TRIM[i] and the reference is the stick's; while it is
- *   centred f[i] += HOLD_ALPHA ((b - l[i]) - f[i]) and the controller's reference is HOLD_ATT_TRIM[i] + f[i]
- *   (a braking attitude from the measured velocity)."""
+ *   HOLD_THRESHOLD ({hd.threshold_rad:g} rad), f[i] = ref - HOLD_ATT_TRIM[i] and the reference is the stick's;
+ *   while it is centred f[i] += HOLD_ALPHA ((b - l[i]) - f[i]) and the controller's reference is
+ *   HOLD_ATT_TRIM[i] + f[i] (a braking attitude from the measured velocity)."""
 
 
 def _header_comment(code: ControllerCode, lang_note: str) -> str:

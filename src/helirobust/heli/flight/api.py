@@ -214,7 +214,8 @@ def _run_single(loop: _Loop, airframe: Airframe, tp: TrimPoint, ref: np.ndarray,
     kernel(airframe._vector, loop.env, z0, np.array(tp.u, dtype=float), np.array(tp.x, dtype=float), loop.Ad,
            loop.Bd, loop.Cd, loop.Dd, loop.in_kind, loop.in_meas,
            loop.out_inp, loop.meas_chan, ref, nz, loop.d_out, loop.d_in, loop.lo, loop.hi, loop.wn2, loop.twozw,
-           loop.lag_p, loop.lag_r, loop.servo_on, loop.h, loop.n_sub, loop.lim, 1, *loop.schedule_args(), *loop.tail_args(),
+           loop.lag_p, loop.lag_r, loop.servo_on, loop.h, loop.n_sub, loop.lim, 1, *loop.schedule_args(),
+           *loop.tail_args(),
            Xh, Uh, Ch, Sh, Yh, Mh, MUh, istat, fstat, satc, peak, sqerr)
     n = int(istat[_S_NDONE])
     code = int(istat[_S_STATUS])
