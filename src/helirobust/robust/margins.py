@@ -393,15 +393,18 @@ def disk_margin_siso(L, *, skew: float = 0.0) -> DiskMargin:
 
 def _siso_response(A, B, C, D):
     n = A.shape[0]
+    eye, Bc, d = np.eye(n), B.astype(complex), D[0, 0]
 
     def L(w):
         w = np.atleast_1d(np.asarray(w, dtype=float))
         if n == 0:
-            return np.full(w.shape, D[0, 0], dtype=complex)
-        # one batched solve for the whole grid (the search grid and Brent's single points alike)
-        M = 1j * w[:, None, None] * np.eye(n) - A
-        X = np.linalg.solve(M, np.broadcast_to(B.astype(complex), (w.size,) + B.shape))
-        return (C @ X)[:, 0, 0] + D[0, 0]
+            return np.full(w.shape, d, dtype=complex)
+        if w.size == 1:  # Brent's single points: the same solve without the batch's set-up
+            return np.array([(C @ np.linalg.solve(1j * w[0] * eye - A, Bc))[0, 0] + d])
+        # one batched solve for the whole grid
+        M = 1j * w[:, None, None] * eye - A
+        X = np.linalg.solve(M, np.broadcast_to(Bc, (w.size,) + B.shape))
+        return (C @ X)[:, 0, 0] + d
 
     return L
 
