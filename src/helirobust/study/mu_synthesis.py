@@ -30,11 +30,14 @@ from ..report import Figure, Prose, Section, Table
 from ._format import fmt
 from .context import RunContext
 
-__all__ = ["MUSYN_DESIGN", "QUICK_SETTINGS", "MuSynthesisOutcome", "musyn_config", "stage_musyn",
-           "section_musyn"]
+__all__ = ["MUSYN_DESIGN", "FLIGHT_MUSYN_DESIGNS", "QUICK_SETTINGS", "MuSynthesisOutcome", "musyn_config",
+           "stage_musyn", "section_musyn"]
 
 #: The design preset of the stage.
 MUSYN_DESIGN = "hover-musyn"
+#: The flight designs' mu presets (signal-based, docs/robustness.md "Mu-synthesis of the flight designs"), designed
+#: after :data:`MUSYN_DESIGN` with the same quick settings; each gets its comparison table in the section.
+FLIGHT_MUSYN_DESIGNS = ("hover-velocity-musyn", "forward-velocity-musyn")
 #: ``[synthesis.musyn]`` settings of a quick run (``--quick``): fewer iterations, a coarser verification grid.
 QUICK_SETTINGS = {"max_iter": 3, "check_frequencies": 10}
 #: The section's id (its anchor in report.html).
@@ -63,6 +66,9 @@ class MuSynthesisOutcome:
         ``"design"`` (H-infinity start, D-K iteration, verification, reduction, margins), ``"flights"``,
         ``"figures"``.
     quick : bool
+    flight_designs : tuple of dict
+        Per flight-design preset of :data:`FLIGHT_MUSYN_DESIGNS`: ``design``, ``folder``, ``musyn``,
+        ``hinf_order`` and ``seconds`` (design, verification, reduction and flights together).
     """
 
     design: str
@@ -72,11 +78,12 @@ class MuSynthesisOutcome:
     figures: dict
     seconds: dict
     quick: bool = False
+    flight_designs: tuple = ()
 
     def summary(self) -> dict:
         return {"design": self.design, "folder": self.folder, "quick": self.quick, "hinf_order": self.hinf_order,
                 "musyn": self.musyn, "figures": {k: f.path for k, f in self.figures.items()},
-                "seconds": dict(self.seconds)}
+                "seconds": dict(self.seconds), "flight_designs": [dict(f) for f in self.flight_designs]}
 
 
 def musyn_config(quick: bool = False, name: str = MUSYN_DESIGN) -> DesignConfig:
@@ -103,7 +110,8 @@ def _mu_figure(check, title: str) -> pl.Figure:
 def stage_musyn(ctx: RunContext, config: DesignConfig | None = None) -> None:
     """Design :data:`MUSYN_DESIGN` by mu-synthesis (quick settings with ``--quick``), fly the worst cases,
     write ``designs/hover-musyn/`` and draw the verified mu of both controllers (see the module docstring).
-    ``config`` replaces the preset (a test passes a small problem)."""
+    ``config`` replaces the preset (a test passes a small problem; the flight designs of
+    :data:`FLIGHT_MUSYN_DESIGNS` are then left out)."""
     quick = bool(ctx.options.quick)
     cfg = musyn_config(quick) if config is None else config
     t0 = time.perf_counter()
@@ -121,10 +129,21 @@ def stage_musyn(ctx: RunContext, config: DesignConfig | None = None) -> None:
                 md.hinf_check, f"Robust performance μ, H∞ start of '{cfg.name}' (verified)")),
             "mu": ctx.save_figure("musyn_rp_mu", _mu_figure(
                 md.mu_check, f"Robust performance μ, μ design '{cfg.name}' (verified)"))}
+    seconds = {"design": t1 - t0, "flights": t2 - t1, "figures": time.perf_counter() - t2}
+    flight = []
+    for name in (FLIGHT_MUSYN_DESIGNS if config is None else ()):
+        t3 = time.perf_counter()
+        with ctx.progress.loop(f"{name}: D-K iteration, verification, reduction and worst-case flights", 1) as adv:
+            r = design_worst_case_flights(run_mu_design(musyn_config(quick, name), rng=ctx.rng(f"musyn/{name}")),
+                                          seed=int(ctx.rng(f"musyn/{name}/flights").integers(2 ** 31)), quick=quick)
+            adv()
+        fo = write_design(r, ctx.out / "designs" / name)
+        ctx.wrote(*sorted(p for p in fo.iterdir() if p.is_file()))
+        flight.append({"design": name, "folder": ctx.rel(fo), "musyn": r.summary()["musyn"],
+                       "hinf_order": int(r.hinf_controller.nstates), "seconds": time.perf_counter() - t3})
     ctx.musyn = MuSynthesisOutcome(design=cfg.name, folder=ctx.rel(folder), musyn=res.summary()["musyn"],
-                                   hinf_order=int(res.hinf_controller.nstates), figures=figs,
-                                   seconds={"design": t1 - t0, "flights": t2 - t1,
-                                            "figures": time.perf_counter() - t2}, quick=quick)
+                                   hinf_order=int(res.hinf_controller.nstates), figures=figs, seconds=seconds,
+                                   quick=quick, flight_designs=tuple(flight))
 
 
 # ==========================================================================================================
@@ -139,7 +158,8 @@ def _not_run() -> Section:
         "compared with its H∞ start: robust-performance μ verified independently on the exact mixed structure, "
         "nominal performance, margins, the verified order reduction and the worst-case flights on the nonlinear "
         "helicopter (a few minutes; `helirobust design --config hover-musyn` designs the same controller on its "
-        "own, docs/robustness.md)."),), id=SECTION_ID)
+        "own, docs/robustness.md); and the same comparison for the flight designs `hover-velocity` and "
+        "`forward-velocity` (presets `hover-velocity-musyn`, `forward-velocity-musyn`)."),), id=SECTION_ID)
 
 
 def _flight_cell(f: dict | None) -> str:
@@ -154,7 +174,7 @@ def _loop_words(v: dict) -> str:
     return "continuous loop" if loop == "continuous" else f"loop {loop}"
 
 
-def _comparison_rows(m: dict, hinf_order: int) -> tuple:
+def _comparison_rows(m: dict, hinf_order: int, rms_unit: str = "rad") -> tuple:
     v, dk = m["verification"], m["dk_iteration"]
     h, u = v["hinf"], v["mu"]
     its = dk["iterations"]
@@ -200,7 +220,7 @@ def _comparison_rows(m: dict, hinf_order: int) -> tuple:
     flights = {f["label"]: f for f in m.get("worst_case_flights") or ()}
     for case, what in (("hinf_worst_case", "the H∞ start's"), ("mu_worst_case", "the μ design's")):
         if any(k.endswith(case) for k in flights):
-            rows.append((f"nonlinear flight at {what} worst case: tracking RMS (rad)",
+            rows.append((f"nonlinear flight at {what} worst case: tracking RMS ({rms_unit})",
                          _flight_cell(flights.get(f"hinf at {case}")), _flight_cell(flights.get(f"mu at {case}"))))
     return tuple(rows)
 
@@ -265,5 +285,10 @@ def section_musyn(ctx: RunContext) -> Section:
     figs = tuple(Figure(o.figures[k].path, cap, alternates=o.figures[k].alternates) for k, cap in (
         ("hinf", "Verified robust-performance μ of the H∞ start over frequency (upper and lower bounds)."),
         ("mu", "Verified robust-performance μ of the μ design over frequency (upper and lower bounds).")))
-    return Section("Mu-synthesis against H∞ (beyond the paper)", (intro, comparison, iterations, *figs),
+    flight = tuple(Table(
+        f"The flight design and its μ design, `{f['design']}` (folder [{f['folder']}]({f['folder']}/design.json); "
+        f"robust performance at level {fmt(f['musyn']['level'])}, the H∞ design's γ; {fmt(f['seconds'])} s).",
+        ("", "H∞", "μ design"), _comparison_rows(f["musyn"], f["hinf_order"], "m/s, m, rad"), float_format="{:.3g}")
+        for f in o.flight_designs)
+    return Section("Mu-synthesis against H∞ (beyond the paper)", (intro, comparison, iterations, *figs, *flight),
                    id=SECTION_ID)
