@@ -69,7 +69,8 @@ def test_hover_velocity_musyn_end_to_end(tmp_path):
     from helirobust.heli.design import write_design
     from helirobust.heli.worst_case_flight import design_worst_case_flights
 
-    cfg = _quick("hover-velocity-musyn", max_iter=2, check_frequencies=6)
+    # the preset's 20-point verification grid: a coarser one misses the H-infinity design's peak near 55 rad/s
+    cfg = _quick("hover-velocity-musyn", max_iter=2)
     res = design_worst_case_flights(run_mu_design(cfg), quick=True)
     m = res.summary()["musyn"]
     its = m["dk_iteration"]["iterations"]
@@ -91,27 +92,45 @@ def test_hover_velocity_musyn_end_to_end(tmp_path):
     assert (out / "controller_hinf.json").exists()
 
 
+def _record(order: int) -> dict:
+    """A design.json["musyn"] record with the keys the section reads (made-up numbers: the section's own logic)."""
+    check = {"peak_upper": 1.5, "peak_lower": 1.5, "peak_frequency_rad_s": 0.0, "nominal_performance": 1.4,
+             "holds": False}
+    loop = {"multiloop_alpha": 0.5, "gain_margin_db_min": 9.0, "phase_margin_deg_min": 45.0}
+    flight = {"status": "completed", "tracking_rms": {"u": 0.5, "z": 0.6}, "deltas": {"mass": 1.0},
+              "servo_wn_rad_s": 32.4}
+    it = {"iteration": 1, "peak_upper": 2.2, "peak_lower": 2.2, "peak_frequency_rad_s": 29.0,
+          "controller_order": 28, "fit_ratio": 1.04, "time_s": 20.0}
+    return {"level": 1.19, "verification": {"hinf": check, "mu": check},
+            "uncertainty": {"parameters": [{"parameter": "mass.m", "percent": 20.0}], "unmodelled": None,
+                            "servos_in_linear_model": True},
+            "dk_iteration": {"iterations": [it], "peak_upper": 2.2, "best_iteration": 1, "stop_reason": "max_iter"},
+            "reduction": None, "controller_order": order, "full_controller_order": order,
+            "margins": {"hinf": {"input": loop, "output": loop}, "mu": {"input": loop, "output": loop}},
+            "sampled_loop": {"rate_hz": 100.0, "hinf": 0.9997, "mu": 0.9997},
+            "worst_case_flights": [{**flight, "label": f"{c} at {w}"} for w in ("hinf_worst_case", "mu_worst_case")
+                                   for c in ("hinf", "mu")]}
+
+
 def test_the_report_section_has_a_table_per_flight_design():
     """The musyn section (study.mu_synthesis) adds one comparison table per flight design of the stage, with
-    the same rows as the hover-musyn table and the tracking RMS in the flight designs' mixed units."""
-    import dataclasses
+    the rows of the hover-musyn table and the tracking RMS in the flight designs' mixed units."""
     from types import SimpleNamespace
 
-    from test_study_mu_synthesis import _outcome
-
     from helirobust.report import Table
-    from helirobust.study.mu_synthesis import FLIGHT_MUSYN_DESIGNS, section_musyn
+    from helirobust.study.context import FigureFile
+    from helirobust.study.mu_synthesis import FLIGHT_MUSYN_DESIGNS, MuSynthesisOutcome, section_musyn
 
-    base = _outcome()
-    flight = tuple({"design": n, "folder": f"designs/{n}", "musyn": base.musyn, "hinf_order": 28, "seconds": 60.0}
+    flight = tuple({"design": n, "folder": f"designs/{n}", "musyn": _record(29), "hinf_order": 28, "seconds": 60.0}
                    for n in FLIGHT_MUSYN_DESIGNS)
-    sec = section_musyn(SimpleNamespace(musyn=dataclasses.replace(base, flight_designs=flight)))
-    tables = [b for b in sec.blocks if isinstance(b, Table)]
+    o = MuSynthesisOutcome(design="hover-musyn", folder="designs/hover-musyn", musyn=_record(40), hinf_order=16,
+                           figures={k: FigureFile(f"figures/musyn_rp_{k}.png", ()) for k in ("hinf", "mu")},
+                           seconds={"design": 1.0, "flights": 1.0, "figures": 1.0}, flight_designs=flight)
+    tables = [b for b in section_musyn(SimpleNamespace(musyn=o)).blocks if isinstance(b, Table)]
     assert len(tables) == 2 + len(FLIGHT_MUSYN_DESIGNS)
     for t, n in zip(tables[2:], FLIGHT_MUSYN_DESIGNS):
         assert f"`{n}`" in t.caption
         rows = {r[0]: r[1:] for r in t.rows}
-        assert rows["controller order"][0] == "28"
-        assert "nonlinear flight at the μ design's worst case: tracking RMS (m/s, m, rad)" in rows
-    assert [f["design"] for f in dataclasses.replace(base, flight_designs=flight).summary()["flight_designs"]] == \
-        list(FLIGHT_MUSYN_DESIGNS)
+        assert rows["controller order"] == ("28", "29")
+        assert rows["nonlinear flight at the μ design's worst case: tracking RMS (m/s, m, rad)"][1].startswith("u 0.5")
+    assert [f["design"] for f in o.summary()["flight_designs"]] == list(FLIGHT_MUSYN_DESIGNS)
