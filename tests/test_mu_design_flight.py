@@ -16,15 +16,15 @@ from helirobust.heli.mu_design import design_plant, run_mu_design
 from helirobust.robust.freqresp import freqresp
 from helirobust.robust.plant import reorder
 
-PAIRS = (("hover-velocity-musyn", "hover-velocity"), ("forward-velocity-musyn", "forward-velocity"))
+PAIRS = (("forward-velocity-musyn", "forward-velocity"),)   # hover-velocity is loop-shaping now (the preset's header)
 W = np.logspace(-2, 3, 60)
 
 
 @pytest.mark.parametrize("preset, flight", PAIRS)
 def test_preset_is_the_flight_design_with_musyn(preset, flight):
-    """The mu presets keep their flight design's plant, tracking, sensors and weights exactly (a weight changed
-    in the flight design must be carried over), with method "musyn" and the flight design's own scenario for the
-    worst-case flights."""
+    """A mu preset keeps its signal-based flight design's plant, tracking, sensors and weights exactly (a weight
+    changed in the flight design must be carried over), with method "musyn" and the flight design's own scenario
+    for the worst-case flights."""
     mu, base = load_design_config(preset), load_design_config(flight)
     a, b = mu.to_dict(), base.to_dict()
     for key in ("plant", "tracking", "weights"):
@@ -35,6 +35,16 @@ def test_preset_is_the_flight_design_with_musyn(preset, flight):
     assert s.flight_scenario == f"{flight}-small"
     assert {"mass.m", "inertia.I_xx", "inertia.I_yy", "inertia.I_zz", "main_rotor.K_beta",
             "flapping.gamma_fb"} <= set(s.parameters)
+
+
+def test_hover_velocity_musyn_is_signal_based_on_the_flight_designs_plant_and_sensors():
+    """hover-velocity-musyn keeps the signal-based form of hover-velocity (the flight design is loop-shaping now,
+    which the D-K iteration does not start from): the same plant, tracked outputs and sensors."""
+    mu, base = load_design_config("hover-velocity-musyn"), load_design_config("hover-velocity")
+    assert mu.scheme == "signal-based" and mu.synthesis.method == "musyn"
+    assert mu.to_dict()["plant"] == base.to_dict()["plant"]
+    assert (mu.tracking.tracked, mu.tracking.measurements) == (base.tracking.tracked, base.tracking.measurements)
+    assert mu.synthesis.musyn.flight_scenario == "hover-velocity-small"
 
 
 def test_uncertain_plant_of_a_flight_design_is_its_design_model():
