@@ -194,3 +194,20 @@ def test_worst_case_flight_lines_give_each_channel_its_unit(capsys):
                                           "tracking_rms": {"u": 0.25, "v": 0.125, "psi": 0.5}}]})
     line = capsys.readouterr().out.splitlines()[-1]
     assert line.endswith("tracking RMS u 0.25 m/s, v 0.125 m/s, psi 0.5 rad"), line
+
+
+@pytest.mark.parametrize("mu, improved", [(1.362, False), (1.05, True)])
+def test_a_mu_design_that_does_not_improve_is_flagged(capsys, mu, improved):
+    """The independent check decides: a mu design whose verified robust-performance mu is not below the
+    H-infinity start's (forward-velocity-musyn: 1.362 against 1.239) is said to be no improvement, on stderr."""
+    from helirobust.cli.design import _print_musyn
+
+    _print_musyn({"level": 1.0, "performance_level": "gamma", "reduction": None,
+                  "dk_iteration": {"iterations": [], "stop_reason": "converged", "time_s": 1.0},
+                  "verification": {"hinf": {"peak_upper": 1.239, "nominal_performance": 0.99},
+                                   "mu": {"peak_upper": mu, "nominal_performance": 1.3}, "improved": improved},
+                  "worst_case_flights": []})
+    err = capsys.readouterr().err
+    assert ("does not improve" in err) == (not improved), err
+    if not improved:
+        assert "1.362" in err and "1.239" in err and "controller_hinf" in err

@@ -130,6 +130,11 @@ def _print_musyn(m: dict) -> None:
     print(f"  verified (mixed mu, exact structure, {loop} loop): robust performance mu H-infinity "
           f"{fmt(v['hinf']['peak_upper'])}, mu design {fmt(v['mu']['peak_upper'])}; nominal performance "
           f"{fmt(v['hinf']['nominal_performance'])} and {fmt(v['mu']['nominal_performance'])}")
+    if not v.get("improved", True):
+        print(f"helirobust: warning: the mu design does not improve on the H-infinity design it started from "
+              f"(verified robust performance mu {fmt(v['mu']['peak_upper'])} against {fmt(v['hinf']['peak_upper'])}): "
+              "the D-K iteration lowered its own complex-mu bound, not the mixed-mu value of the real parameters; "
+              "controller_hinf.* is the more robust controller", file=sys.stderr)
     if v.get("hinf_continuous") is not None:
         print(f"  H-infinity design on its continuous loop: robust performance mu "
               f"{fmt(v['hinf_continuous']['peak_upper'])}, nominal performance "

@@ -4,14 +4,15 @@ The H-infinity design (:mod:`helirobust.heli.design`) meets its weights nominall
 parameters and the unmodelled servo dynamics uncertain (:func:`helirobust.heli.uncertain_plant.multi_parameter_plant`)
 its robust performance fails. This module redesigns the controller by D-K iteration
 (:func:`helirobust.robust.musyn.musyn`) on the design's own interconnection (mixed-sensitivity, or signal-based:
-references, input disturbances, sensor noise, weighted outputs) rebuilt around the uncertain plant, and checks the result by means independent of the iteration:
+references, input disturbances, sensor noise, weighted outputs) rebuilt around the uncertain plant, and checks
+the result by means independent of the iteration:
 
 1. **The uncertain generalized plant** (:func:`mu_generalized_plant`): the design's weights and wiring
    (``uncertain_generalized_plant`` of the analysis for S/KS designs,
-   :func:`helirobust.robust.signal_based.uncertain_signal_based_plant` for signal-based ones) around ``G_p = Fu(M, Delta)``, the Delta channels first
-   in ``w`` and ``z``, the weighted errors ``z`` scaled by ``1 / level``. With ``level`` the H-infinity design's
-   gamma, robust performance mu below 1 means ``||z / w||_inf < gamma`` for every plant of the set: the
-   H-infinity design's nominal level, held robustly.
+   :func:`helirobust.robust.signal_based.uncertain_signal_based_plant` for signal-based ones) around
+   ``G_p = Fu(M, Delta)``, the Delta channels first in ``w`` and ``z``, the weighted errors ``z`` scaled by
+   ``1 / level``. With ``level`` the H-infinity design's gamma, robust performance mu below 1 means
+   ``||z / w||_inf < gamma`` for every plant of the set: the H-infinity design's nominal level, held robustly.
 2. **D-K iteration** from the H-infinity controller (iteration 1): complex mu with the real parameters relaxed
    to complex scalars (the iteration's numbers are conservative upper bounds; docs/robustness.md).
    The performance level is ``1`` (``performance_level = "weights"``: the weights' bounds, paper Eqs 29 and 32,
