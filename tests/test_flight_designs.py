@@ -279,14 +279,8 @@ def test_loop_at_a_time_margins_at_the_plant_input(flight_designs, name, held, f
         assert lm.classical.phase_margin_deg >= 45.0, lm.channel
 
 
-_OUTPUT_GAP = pytest.mark.xfail(strict=True, reason="known gap: alpha is 0.396-0.399 at the plant output (0.62-0.73 "
-                                                   "at the input): independent errors of the INS velocity, the "
-                                                   "AHRS attitude and the IMU rate of one axis")
-
-
 @pytest.mark.slow
-@pytest.mark.parametrize("name, location", [("hover-velocity", "input"),
-                                            pytest.param("hover-velocity", "output", marks=_OUTPUT_GAP),
+@pytest.mark.parametrize("name, location", [("hover-velocity", "input"), ("hover-velocity", "output"),
                                             ("hover-attitude", "input"), ("hover-attitude", "output"),
                                             ("hover-attitude-held", "input"), ("hover-attitude-held", "output")])
 @pytest.mark.parametrize("fraction", MASS_FRACTIONS)
