@@ -49,8 +49,10 @@ def register(subparsers) -> None:
                         "of CPU per design); a full run has the hover design's, without the baselines' robust "
                         "performance")
     p.add_argument("--musyn", action="store_true",
-                   help="add the hover design by mu-synthesis (D-K iteration) compared with its H-infinity start: "
-                        "verified robust-performance mu, margins, order reduction, worst-case flights (minutes)")
+                   help="add the designs by mu-synthesis (D-K iteration: hover-musyn and the flight designs "
+                        "hover-velocity-musyn, forward-velocity-musyn) compared with their H-infinity starts: "
+                        "verified robust-performance mu, margins, order reduction, worst-case flights (several "
+                        "minutes of CPU per design)")
     p.set_defaults(func=_cmd_reproduce)
 
 

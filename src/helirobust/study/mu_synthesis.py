@@ -1,5 +1,6 @@
-"""Mu-synthesis against H-infinity on the hover design (beyond the paper): the stage that designs the
-``hover-musyn`` preset and flies its worst cases, and the report section that compares the two controllers.
+"""Mu-synthesis against H-infinity (beyond the paper): the stage that designs the ``hover-musyn`` preset and the
+flight designs' mu presets (:data:`FLIGHT_MUSYN_DESIGNS`) and flies their worst cases, and the report section
+that compares each mu design with its H-infinity start.
 
 The preset (docs/robustness.md, "Mu-synthesis of the helicopter designs") is the paper's hover design on a
 model with the nominal servos, redesigned by D-K iteration (:func:`helirobust.heli.mu_design.run_mu_design`)
