@@ -8,7 +8,7 @@ from types import SimpleNamespace
 import pytest
 
 from helirobust import study
-from helirobust.report import Figure, Section, Table
+from helirobust.report import Figure, Prose, Section, Table
 from helirobust.study.context import STAGE_NAMES, FigureFile, PipelineOptions
 from helirobust.study.mu_synthesis import (MUSYN_DESIGN, QUICK_SETTINGS, MuSynthesisOutcome, musyn_config,
                                            section_musyn)
@@ -160,3 +160,25 @@ def test_the_stage_designs_verifies_and_reports(tmp_path):
         assert (tmp_path / f).is_file()
     html = (tmp_path / "report.html").read_text(encoding="utf-8")
     assert 'id="musyn"' in html and "verified robust-performance μ" in html
+
+
+def test_the_section_says_which_flight_mu_design_is_no_improvement():
+    """The independent check decides the verdict on each flight design's mu preset: one that is less robust than
+    its H-infinity start (forward-velocity-musyn: 1.36 against 1.24) is said to be no improvement, with the
+    controller to fly; one that is more robust is said to be."""
+    import copy
+
+    o = _outcome()
+    better = {"design": "hover-velocity-musyn", "folder": "designs/hover-velocity-musyn", "hinf_order": 28,
+              "seconds": 100.0, "musyn": copy.deepcopy(o.musyn)}
+    worse = copy.deepcopy(better)
+    worse["design"] = "forward-velocity-musyn"
+    worse["musyn"]["verification"] = {"hinf": _check(1.24, 1.23, 0.99), "mu": _check(1.36, 1.36, 1.34),
+                                      "improved": False}
+    o = MuSynthesisOutcome(**{**o.__dict__, "flight_designs": (better, worse)})
+    sec = section_musyn(SimpleNamespace(musyn=o))
+    (verdict,) = [b for b in sec.blocks if isinstance(b, Prose) and "musyn`: the μ design" in b.text]
+    text = verdict.text
+    assert "`hover-velocity-musyn`: the μ design is the more robust controller" in text
+    assert "`forward-velocity-musyn`: the μ design is **not** more robust" in text and "controller_hinf" in text
+    assert "1.36" in text and "1.24" in text

@@ -291,5 +291,24 @@ def section_musyn(ctx: RunContext) -> Section:
         f"robust performance at level {fmt(f['musyn']['level'])}, the H∞ design's γ; {fmt(f['seconds'])} s).",
         ("", "H∞", "μ design"), _comparison_rows(f["musyn"], f["hinf_order"], "m/s, m, rad"), float_format="{:.3g}")
         for f in o.flight_designs)
-    return Section("Mu-synthesis against H∞ (beyond the paper)", (intro, comparison, iterations, *figs, *flight),
-                   id=SECTION_ID)
+    verdicts = (Prose(" ".join(_flight_verdict(f) for f in o.flight_designs)),) if o.flight_designs else ()
+    return Section("Mu-synthesis against H∞ (beyond the paper)",
+                   (intro, comparison, iterations, *figs, *verdicts, *flight), id=SECTION_ID)
+
+
+def _flight_verdict(f: dict) -> str:
+    """One sentence per flight-design mu preset: whether the independent check finds it more robust than its
+    H-infinity start, and what to fly when it does not."""
+    m = f["musyn"]
+    v = m["verification"]
+    its = m["dk_iteration"]["iterations"]
+    first, last = its[0]["peak_upper"], min(it["peak_upper"] for it in its)
+    if v.get("improved"):
+        return (f"`{f['design']}`: the μ design is the more robust controller (verified robust-performance μ "
+                f"{fmt(v['mu']['peak_upper'])} against the H∞ design's {fmt(v['hinf']['peak_upper'])}), still "
+                "above 1 at the H∞ design's level.")
+    return (f"`{f['design']}`: the μ design is **not** more robust than its H∞ start (verified robust-performance "
+            f"μ {fmt(v['mu']['peak_upper'])} against {fmt(v['hinf']['peak_upper'])}): the D-K iteration lowered its "
+            f"own complex-μ bound ({fmt(first)} to {fmt(last)}), which treats the real parameters as complex and "
+            "overstates their μ, and lost nominal performance doing so; a real-parameter (D-G-K) iteration would be "
+            "needed. Fly the H∞ design (`controller_hinf.*` in the folder).")

@@ -70,8 +70,8 @@ STAGES: tuple[StageSpec[RunContext], ...] = (
               stage_schedule),
     StageSpec("flight-designs", "the flight designs against the paper's on the nonlinear helicopter (beyond the paper)",
               stage_flight_designs, ("design",)),
-    StageSpec("musyn", "the hover design by mu-synthesis against its H-infinity start (beyond the paper; --musyn)",
-              stage_musyn),
+    StageSpec("musyn", "the hover and flight designs by mu-synthesis against their H-infinity starts (beyond the "
+                       "paper; --musyn)", stage_musyn),
     # last before the report: the worker process the design stage started has had every stage since to work in
     StageSpec("analysis", "robustness beyond the paper: mu, margins, order reduction, LQI and PID baselines, "
                           "several parameters at once", stage_analysis, ("design",)),
