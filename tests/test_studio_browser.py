@@ -61,6 +61,15 @@ def _wait_model(page, name: str, attr: str, js_condition: str, timeout=TIMEOUT_M
         f"return {js_condition}; }}", timeout=timeout)
 
 
+def _save_toml(page, stem) -> None:
+    """Save the page's design as ``stem.toml`` with the save box and button, and wait until the page says so."""
+    page.locator(".hr-save_path input").fill(str(stem))
+    page.locator(".hr-save_path input").press("Enter")
+    page.locator(".hr-save_toml button").click()
+    page.wait_for_function("(name) => Bokeh.documents[0].get_model_by_name('saved').text.includes(name)",
+                           arg=f"{stem.name}.toml", timeout=TIMEOUT_MS)
+
+
 def _print_round_trip(page, services, what: str) -> None:
     """Print where one round trip's time went (never asserted: timings depend on the machine's load)."""
     parts = split(page.evaluate("() => window._hrRoundTrip"), services.trace[-1])
@@ -196,9 +205,7 @@ def test_studio_in_chromium(studio, tmp_path, monkeypatch):
             assert _model(page, "numbers", "tags")[0] == g1
 
             # 6. save: helirobust design on the saved TOML (and the saved folder) gives the page's gamma
-            page.locator(".hr-save_path input").fill(str(out / "hover-w0-4"))
-            page.locator(".hr-save_path input").press("Enter")
-            page.locator(".hr-save_toml button").click()
+            _save_toml(page, out / "hover-w0-4")
             page.wait_for_selector(".hr-saved-toml", timeout=TIMEOUT_MS)
             toml = out / "hover-w0-4.toml"
             assert toml.is_file()
@@ -245,11 +252,7 @@ def test_studio_in_chromium(studio, tmp_path, monkeypatch):
             g_wd = _model(page, "numbers", "tags")[0]
             page.wait_for_function("() => window.location.search.includes('w.disturbance.gain=0.05')",
                                    timeout=TIMEOUT_MS)
-            page.locator(".hr-save_path input").fill(str(out / "hover-signal"))
-            page.locator(".hr-save_path input").press("Enter")
-            page.locator(".hr-save_toml button").click()
-            page.wait_for_function("() => Bokeh.documents[0].get_model_by_name('saved').text"
-                                   ".includes('hover-signal.toml')", timeout=TIMEOUT_MS)
+            _save_toml(page, out / "hover-signal")
             saved = load_design_config(out / "hover-signal.toml")
             assert saved.scheme == "signal-based" and saved.raw["weights"]["disturbance"]["gain"] == 0.05
             assert _cli_gamma(out / "hover-signal.toml", tmp_path / "cli-signal") == pytest.approx(g_wd, rel=1e-6,
@@ -316,11 +319,7 @@ def test_loop_shaping_in_chromium(studio, tmp_path):
             assert len(s1) == len(s0) and not np.allclose(s1, s0), "sigma(S) did not change"
             page.wait_for_function("() => window.location.search.includes('w.pre.w0=3.0')", timeout=TIMEOUT_MS)
 
-            page.locator(".hr-save_path input").fill(str(out / "hover-loop-shaping"))
-            page.locator(".hr-save_path input").press("Enter")
-            page.locator(".hr-save_toml button").click()
-            page.wait_for_function("() => Bokeh.documents[0].get_model_by_name('saved').text"
-                                   ".includes('hover-loop-shaping.toml')", timeout=TIMEOUT_MS)
+            _save_toml(page, out / "hover-loop-shaping")
             saved = load_design_config(out / "hover-loop-shaping.toml")
             assert saved.scheme == "loop-shaping" and saved.raw["weights"]["pre"]["w0"] == 3.0
             cli = _cli_design(out / "hover-loop-shaping.toml", tmp_path / "cli-loop-shaping")

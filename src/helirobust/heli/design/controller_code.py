@@ -457,12 +457,7 @@ def _code_hold(code: ControllerCode, hold: VelocityHold) -> CodeHold:
     InputError
         (``velocity_hold``) an axis whose attitude has no reference or whose velocity is not measured.
     """
-    for a in hold.axes:
-        if a.attitude not in code.references:
-            raise InputError("velocity_hold", f"holds {a.attitude}, which the controller does not track")
-        if a.velocity not in code.measured:
-            raise InputError("velocity_hold", f"brakes {a.attitude} with {a.velocity}, which the controller does not "
-                                              "measure")
+    hold.check_signals(code.references, code.measured)
     mt = dict(zip(code.measured, code.measured_trim))
     p = hold.kernel_parameters(code.dt)
     return CodeHold(attitudes=tuple(a.attitude for a in hold.axes), velocities=tuple(a.velocity for a in hold.axes),

@@ -330,13 +330,7 @@ def _hold_arrays(hold: VelocityHold | None, ins, measured: tuple[str, ...], ts: 
         return {}
     if not isinstance(hold, VelocityHold):
         raise InputError("velocity_hold", f"expected a VelocityHold, got {type(hold).__name__}")
-    errors = {ci.channel for ci in ins if ci.kind == "error"}
-    for a in hold.axes:
-        if a.attitude not in errors:
-            raise InputError("velocity_hold", f"holds {a.attitude}, but no controller input is its tracking error")
-        if a.velocity not in measured:
-            raise InputError("velocity_hold", f"brakes {a.attitude} with {a.velocity}, which no controller measures "
-                                              f"(measured: {', '.join(measured)})")
+    hold.check_signals(sorted({ci.channel for ci in ins if ci.kind == "error"}), measured)
     return {"hatt": np.array([measured.index(a.attitude) for a in hold.axes], dtype=np.int64),
             "hvel": np.array([measured.index(a.velocity) for a in hold.axes], dtype=np.int64),
             "hgain": np.array([a.gain for a in hold.axes], dtype=float),

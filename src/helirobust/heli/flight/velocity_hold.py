@@ -186,6 +186,23 @@ class VelocityHold:
             raise InputError("velocity_hold", f"design.json's velocity_hold is malformed ({exc!r}); run helirobust "
                                               "design again") from None
 
+    def check_signals(self, references: Sequence[str], measured: Sequence[str]) -> None:
+        """Refuse a loop that cannot run the hold: each axis's attitude must be among the controller's
+        ``references`` (its tracking errors) and its velocity among the ``measured`` signals.
+
+        Raises
+        ------
+        InputError
+            (``velocity_hold``) naming the axis and the missing signal.
+        """
+        for a in self.axes:
+            if a.attitude not in references:
+                raise InputError("velocity_hold", f"holds {a.attitude}, which the controller does not track "
+                                                  f"(it tracks {', '.join(references) or 'nothing'})")
+            if a.velocity not in measured:
+                raise InputError("velocity_hold", f"brakes {a.attitude} with {a.velocity}, which the controller does "
+                                                  f"not measure (measured: {', '.join(measured) or 'nothing'})")
+
     def prefilter(self, signals: Sequence[str]) -> control.StateSpace:
         """The hold engaged, as a linear map of the controller's measured signals ``y`` (the attitude angles
         and velocities among them, deviations from trim) to what the controller's attitude error sees:
@@ -198,11 +215,7 @@ class VelocityHold:
             A hold axis whose attitude or velocity is not among ``signals``.
         """
         sig = list(signals)
-        for a in self.axes:
-            for ch in (a.attitude, a.velocity):
-                if ch not in sig:
-                    raise InputError("velocity_hold", f"the hold of {a.attitude} needs {ch!r} measured; the loop "
-                                                      f"measures {', '.join(sig)}")
+        self.check_signals(sig, sig)
         n = len(sig)
         D = np.eye(n)
         A, B, C, names = [], [], [], []   # one row per state: lp (washout's low-pass) then f (the filter)
