@@ -22,20 +22,17 @@ import control
 import numpy as np
 
 from helirobust.errors import InputError
+from helirobust.robust.freqresp import ss_data
 from helirobust.robust.norms import bilinear_to_continuous, bilinear_to_discrete
 
 __all__ = ["to_w_plane", "from_w_plane", "warp", "unwarp"]
 
 
-def _labels(sys: control.StateSpace) -> dict:
-    out = {"inputs": list(sys.input_labels), "outputs": list(sys.output_labels)}
-    if sys.nstates:
-        out["states"] = list(sys.state_labels)
-    return out
-
-
-def _matrices(sys):
-    return tuple(np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C, sys.D))
+def _named_like(sys: control.StateSpace, matrices, dt: float) -> control.StateSpace:
+    """``matrices`` (A, B, C, D) with the signal and state names of ``sys``, sample time ``dt`` (0: continuous)."""
+    names = {"states": list(sys.state_labels)} if sys.nstates else {}
+    return control.ss(*matrices, dt, inputs=list(sys.input_labels), outputs=list(sys.output_labels),
+                      name=sys.name, **names)
 
 
 def to_w_plane(sys: control.StateSpace) -> control.StateSpace:
@@ -51,8 +48,7 @@ def to_w_plane(sys: control.StateSpace) -> control.StateSpace:
     dt = sys.dt
     if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not dt > 0:
         raise InputError("sys", f"must be discrete with a definite sample time, got dt = {dt!r}")
-    A, B, C, D = bilinear_to_continuous(*_matrices(sys), float(dt))
-    return control.ss(A, B, C, D, 0, name=sys.name, **_labels(sys))
+    return _named_like(sys, bilinear_to_continuous(*ss_data(sys)[:4], float(dt)), 0)
 
 
 def from_w_plane(sys: control.StateSpace, dt: float) -> control.StateSpace:
@@ -62,8 +58,7 @@ def from_w_plane(sys: control.StateSpace, dt: float) -> control.StateSpace:
         raise InputError("sys", f"must be continuous, got dt = {sys.dt!r}")
     if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
         raise InputError("dt", f"must be a positive sample time (s), got {dt!r}")
-    A, B, C, D = bilinear_to_discrete(*_matrices(sys), float(dt))
-    return control.ss(A, B, C, D, float(dt), name=sys.name, **_labels(sys))
+    return _named_like(sys, bilinear_to_discrete(*ss_data(sys)[:4], float(dt)), float(dt))
 
 
 def warp(omega, dt: float) -> np.ndarray:
