@@ -266,21 +266,6 @@ def test_lundstrom_optimal_scaling_reproduces_0_974():
     assert mu.peak_upper < 1.0  # robust performance holds (book: "RP is satisfied")
 
 
-def test_fixed_gamma_search_returns_a_verified_design_near_the_optimum():
-    """The K-step's fallback when the existence-test search fails: fixed-gamma designs from a known level
-    (1.3) down, each verified. The optimum of the distillation problem is 1.179733 (an independent bisection
-    proven by verified controllers, tests/synthesis_reference.py): the design found lies between it and the
-    known level, and its closed-loop norm (computed independently) is at most its gamma."""
-    from helirobust.robust.musyn import _fixed_gamma_search
-    from helirobust.robust.norms import hinf_norm
-
-    P = distillation_plant()
-    res = _fixed_gamma_search(P, 1.3, 60.0)
-    assert res is not None and 1.179733 <= res.gamma <= 1.3 * 1.001
-    assert res.gamma < 1.25   # the bisection steps moved it down from the known level
-    assert hinf_norm(P.close(res.controller)).value <= res.gamma * (1 + 1e-6)
-
-
 @pytest.mark.slow
 def test_distillation_dk_iteration_converges():
     r = musyn(distillation_plant(), STRUCT, omega=OMEGA, order=4, max_iter=10, gamma_rel=1.002, hinf_rtol=1e-4,

@@ -489,15 +489,12 @@ def _check_order(value, field: str):
     return int(value)
 
 
-def _k_step(Ps: GeneralizedPlant, gamma_rel: float, rtol: float, time_left: float,
-            gamma_known: float | None = None) -> HinfResult:
+def _k_step(Ps: GeneralizedPlant, gamma_rel: float, rtol: float, time_left: float) -> HinfResult:
     """H-infinity synthesis with fallbacks: near the optimum the central controller is badly conditioned and the
     independent verification of :func:`hinfsyn` can fail by rounding; then the other solver, then a larger
-    back-off (``gamma_rel`` times 1.01, 1.03, 1.1) are tried. On a badly conditioned scaled plant the gamma
-    search's existence test can also pass well below the achievable level (measured on the hover plant with its
-    servos: "feasible" at 0.77, no controller found at 0.8-1.0 by fixed-gamma designs, one at 1.2); so when both
-    solvers fail at the first back-off, :func:`_fixed_gamma_search` from ``gamma_known`` (a level the previous
-    controller reaches on ``Ps``: its fitted-scaling bound) comes before the larger back-offs."""
+    back-off (``gamma_rel`` times 1.01, 1.03, 1.1) are tried. (The existence test's false "feasible" answers on
+    badly conditioned scaled plants, once worked around here, are fixed in :func:`hinfsyn` itself:
+    docs/synthesis.md, "Decisions and their tolerances".)"""
     t0 = time.perf_counter()
     last = None
     for factor in (1.0, 1.01, 1.03, 1.1):
@@ -507,47 +504,7 @@ def _k_step(Ps: GeneralizedPlant, gamma_rel: float, rtol: float, time_left: floa
                                time_limit_s=max(1.0, time_left - (time.perf_counter() - t0)))
             except SynthesisError as exc:
                 last = exc
-        if factor == 1.0 and gamma_known is not None and math.isfinite(gamma_known):
-            # both solvers failed at the searched optimum: the fixed-gamma designs are cheaper than more
-            # searches and do not rely on the existence test
-            found = _fixed_gamma_search(Ps, gamma_known, time_left - (time.perf_counter() - t0))
-            if found is not None:
-                return found
     raise last
-
-
-def _fixed_gamma_search(Ps: GeneralizedPlant, gamma_known: float, time_left: float,
-                        steps: int = 4) -> HinfResult | None:
-    """Verified fixed-gamma designs (:func:`hinfsyn` with ``gamma=``, no existence-test search): the first of
-    ``gamma_known`` times 1.001, 1.05, 1.2 that verifies, then ``steps`` geometric bisection steps between
-    ``gamma_known / 1.5`` and it; the lowest verified design is returned (None if none verifies)."""
-    t0 = time.perf_counter()
-
-    def design(g):
-        for method in ("slycot", "dgkf"):
-            try:
-                return hinfsyn(Ps, gamma=g, method=method,
-                               time_limit_s=max(1.0, time_left - (time.perf_counter() - t0)))
-            except SynthesisError:
-                continue
-        return None
-
-    best = None
-    for f in (1.001, 1.05, 1.2):
-        best = design(gamma_known * f)
-        if best is not None:
-            break
-    if best is None:
-        return None
-    lo, hi = gamma_known / 1.5, best.gamma
-    for _ in range(steps):
-        g = math.sqrt(lo * hi)
-        res = design(g)
-        if res is None:
-            lo = g
-        else:
-            best, hi = res, g
-    return best
 
 
 def _fit_per_block(omega, dpts, weight, relaxed, M_freq, peak, max_order, fit_tol, warm):
@@ -698,7 +655,6 @@ def musyn(P: GeneralizedPlant, structure: BlockStructure, *, omega=None,
     best = None
     stop = f"reached max_iter = {max_iter}"
     warm = None
-    known = None
     for it in range(1, max_iter + 1):
         ti = time.perf_counter()
         if it == 1 and isinstance(initial, control.StateSpace):
@@ -711,8 +667,7 @@ def musyn(P: GeneralizedPlant, structure: BlockStructure, *, omega=None,
         else:
             Ps = P if it == 1 else scaled_plant(P, relaxed, fits)
             try:
-                hres = _k_step(Ps, gamma_rel, hinf_rtol, time_limit_s - (time.perf_counter() - t0),
-                               gamma_known=known)
+                hres = _k_step(Ps, gamma_rel, hinf_rtol, time_limit_s - (time.perf_counter() - t0))
             except SynthesisError as exc:
                 if it == 1:
                     raise
@@ -738,7 +693,6 @@ def musyn(P: GeneralizedPlant, structure: BlockStructure, *, omega=None,
             weight = _fit_weight(mu.upper / mu.peak_upper)
             fits, fit_ratio = _fit_all(omega, dpts, weight, relaxed, Mf, mu.peak_upper, order, max_order,
                                        fit_tol, warm)
-            known = fit_ratio * mu.peak_upper   # what K reaches on the next scaled plant (on the grid)
             warm = fits
             fit_orders = {n: f.order for n, f in zip(unc_blocks, fits)}
         iterations.append(DKIteration(
