@@ -48,6 +48,7 @@ import control
 import numpy as np
 
 from ..errors import InputError, NumericalError
+from ..robust.discretize import discretize
 from ..robust.mixsyn import MixsynSpec
 from ..robust.mu import MuResult, mu_analysis
 from ..robust.musyn import MusynResult, musyn
@@ -221,17 +222,13 @@ def sampled_loop_radius(G: control.StateSpace, K: control.StateSpace, rate_hz: f
     design that relies on dynamics beyond the Nyquist rate (controller poles far above it become one-sample
     delays) has a stable continuous loop and a radius above 1. A discrete ``K`` (sample time ``1/rate_hz``) is
     run as it is."""
-    from scipy.linalg import expm
-
     Ky = feedback_form(K)
     Gy = reorder(G, list(K.output_labels), list(Ky.input_labels), field_name="plant")
     dt = 1.0 / float(rate_hz)
 
     def zoh(sys):
-        A, B = np.asarray(sys.A, dtype=float), np.asarray(sys.B, dtype=float)
-        n, m = A.shape[0], B.shape[1]
-        E = expm(np.block([[A, B], [np.zeros((m, n + m))]]) * dt)
-        return E[:n, :n], E[:n, n:], np.asarray(sys.C, dtype=float), np.asarray(sys.D, dtype=float)
+        d = discretize(sys, dt, "zoh")
+        return d.Phi, d.Gamma_now, d.C, d.D
 
     Ag, Bg, Cg, Dg = zoh(Gy)
     if np.any(Dg):
